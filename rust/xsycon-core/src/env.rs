@@ -1,0 +1,423 @@
+//! The multi-agent environment over the simulator: per-carrier observations, actions,
+//! rewards and episode ends, for one world ([`EnvWorld`]) and for a batch of worlds
+//! stepped in parallel ([`VecWorlds`]). Both the PettingZoo ParallelEnv and the
+//! vector env use these, so they agree by construction.
+//!
+//! Tick order: `reset` = setup plus the next tick's urgency, field and environment
+//! updates; `step` = moves (from the actions), service, statistics, ticks += 1, then
+//! the next tick's urgency, field and environment updates. So each observation shows
+//! exactly the world the next moves will see, the same sequence as SPEC section 6.
+
+use crate::config::{Config, ObsScale};
+use crate::error::{Error, Result};
+use crate::sim::{Action, EndReason, Simulation, Summary};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64;
+
+/// Cells of the von Neumann sample, in observation order.
+pub const CELLS: [&str; 5] = ["here", "north", "east", "south", "west"];
+/// Features per cell, in observation order.
+pub const CELL_FEATURES: [&str; 4] = ["phi_de", "phi_hz", "blocked", "carriers"];
+/// State channels of [`EnvWorld::write_state`].
+pub const STATE_CHANNELS: [&str; 6] = ["phi_de", "phi_hz", "blocked", "carriers", "demand_remaining", "demand_beacon"];
+
+/// Names of the observation features for `cfg`, in order.
+pub fn observation_names(cfg: &Config) -> Vec<String> {
+    let mut names: Vec<String> =
+        CELLS.iter().flat_map(|c| CELL_FEATURES.iter().map(move |f| format!("{c}.{f}"))).collect();
+    names.push("crowded".into());
+    if cfg.observation.heading {
+        names.push("heading_sin".into());
+        names.push("heading_cos".into());
+    }
+    if cfg.observation.demands_nearby {
+        names.push("demands_nearby".into());
+    }
+    names
+}
+
+/// Length of one carrier's observation vector.
+pub fn observation_size(cfg: &Config) -> usize {
+    21 + 2 * cfg.observation.heading as usize + cfg.observation.demands_nearby as usize
+}
+
+/// The seed of episode `k` of an env created or reset with `seed` (episode 0 uses
+/// `seed` itself; later episodes, from `reset()` without a seed or from auto-reset,
+/// use a SplitMix64 hash of (seed, k)).
+pub fn episode_seed(seed: u64, k: u64) -> u64 {
+    if k == 0 {
+        return seed;
+    }
+    let mut z = seed.wrapping_add(k.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seed of world `i` of a vector env seeded `seed`: `seed + i` (wrapping).
+pub fn world_seed(seed: u64, i: usize) -> u64 {
+    seed.wrapping_add(i as u64)
+}
+
+/// How one step ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StepEnd {
+    /// The de_quota was reached.
+    pub terminated: bool,
+    /// max_ticks was reached.
+    pub truncated: bool,
+}
+
+/// One world as a multi-agent environment.
+#[derive(Debug, Clone)]
+pub struct EnvWorld {
+    sim: Simulation,
+    base_seed: u64,
+    episode: u64,
+    noise_rng: Pcg64,
+    actions: Vec<Action>,
+}
+
+impl EnvWorld {
+    /// Create the world and reset it with `seed`.
+    pub fn new(cfg: Config, seed: u64) -> Result<EnvWorld> {
+        let sim = Self::start(cfg, seed)?;
+        let c = sim.carriers().len();
+        Ok(EnvWorld { sim, base_seed: seed, episode: 0, noise_rng: noise_rng(seed), actions: vec![Action::Stay; c] })
+    }
+
+    fn start(cfg: Config, seed: u64) -> Result<Simulation> {
+        let mut sim = Simulation::new(cfg, seed, false)?;
+        sim.begin_tick();
+        Ok(sim)
+    }
+
+    /// Start a new episode: with `Some(seed)` that seed (and the episode counter
+    /// restarts), with `None` the next seed of the current chain ([`episode_seed`]).
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
+        let s = match seed {
+            Some(s) => {
+                self.base_seed = s;
+                self.episode = 0;
+                s
+            }
+            None => {
+                self.episode += 1;
+                episode_seed(self.base_seed, self.episode)
+            }
+        };
+        self.sim = Self::start(self.sim.config().clone(), s)?;
+        self.noise_rng = noise_rng(s);
+        Ok(())
+    }
+
+    pub fn num_carriers(&self) -> usize {
+        self.actions.len()
+    }
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
+    }
+    pub fn config(&self) -> &Config {
+        self.sim.config()
+    }
+    /// The seed the current episode started from.
+    pub fn episode_seed(&self) -> u64 {
+        episode_seed(self.base_seed, self.episode)
+    }
+
+    /// Carry out one tick with `actions` (one per carrier, values 0..7), write each
+    /// carrier's reward into `rewards`, and say whether the episode ended. After an
+    /// end the world is left as it ended (call [`EnvWorld::reset`]).
+    pub fn step(&mut self, actions: &[i64], rewards: &mut [f32]) -> Result<StepEnd> {
+        let c = self.actions.len();
+        if actions.len() != c || rewards.len() != c {
+            return Err(Error::Input(format!(
+                "expected {c} actions and {c} reward slots (one per carrier), got {} and {}",
+                actions.len(),
+                rewards.len()
+            )));
+        }
+        if self.sim.ended().is_some() {
+            return Err(Error::Input("step() after the episode ended; call reset() first".into()));
+        }
+        for (i, (&a, slot)) in actions.iter().zip(self.actions.iter_mut()).enumerate() {
+            *slot = Action::from_index(a).ok_or_else(|| {
+                Error::Input(format!(
+                    "carrier {i}: action {a} is not in 0..{} (Discrete({}))",
+                    Action::COUNT,
+                    Action::COUNT
+                ))
+            })?;
+        }
+        self.sim.move_with_actions(&self.actions)?;
+        self.sim.finish_tick();
+        self.write_rewards(rewards);
+        let end = match self.sim.ended() {
+            Some(EndReason::Quota) => StepEnd { terminated: true, truncated: false },
+            Some(EndReason::MaxTicks) => StepEnd { terminated: false, truncated: true },
+            None => {
+                self.sim.begin_tick();
+                StepEnd::default()
+            }
+        };
+        Ok(end)
+    }
+
+    /// The reward of each carrier for the last tick (see the `[reward]` config table):
+    /// work done, its share of completions, minus its share of the misses (split over
+    /// all carriers) and an energy cost per unit move; with `team`, every carrier gets
+    /// the sum over carriers.
+    fn write_rewards(&self, rewards: &mut [f32]) {
+        let w = &self.sim.config().reward;
+        let credit = self.sim.credit();
+        let c = rewards.len() as f64;
+        let miss_share = w.miss * credit.missed as f64 / c;
+        let mut total = 0.0;
+        for (i, r) in rewards.iter_mut().enumerate() {
+            let v = w.work * credit.work[i] + w.completion * credit.completions[i]
+                - miss_share
+                - w.energy * credit.moves[i] as f64;
+            total += v;
+            *r = v as f32;
+        }
+        if w.team {
+            rewards.fill(total as f32);
+        }
+    }
+
+    /// Write every carrier's observation, row-major (carriers x observation_size).
+    pub fn write_observations(&mut self, out: &mut [f32]) -> Result<()> {
+        let cfg = self.sim.config();
+        let d = observation_size(cfg);
+        let c = self.actions.len();
+        if out.len() != c * d {
+            return Err(Error::Input(format!("observation buffer holds {} values, expected {c} x {d}", out.len())));
+        }
+        let (de_scale, hz_scale, count_scale) = match cfg.observation.scale {
+            ObsScale::Raw => (1.0, 1.0, 1.0),
+            ObsScale::Normalized => (
+                1.0 / (cfg.s0 + cfg.alpha * cfg.u_max + cfg.beacon_bonus).max(1e-9),
+                1.0 / cfg.hz_source.max(1e-9),
+                0.25,
+            ),
+        };
+        let noise = (cfg.observation.field_noise > 0.0)
+            .then(|| Normal::new(0.0, cfg.observation.field_noise).expect("sd >= 0"));
+        let (heading, nearby) = (cfg.observation.heading, cfg.observation.demands_nearby);
+        let sim = &self.sim;
+        let (phi_de, phi_hz, blocked, counts) = (sim.phi_de(), sim.phi_hz(), sim.blocked(), sim.patch_counts());
+        let torus = sim.torus();
+        for (i, row) in out.chunks_exact_mut(d).enumerate() {
+            let here = sim.carrier_patch(i);
+            let nb = torus.neighbours4[here];
+            let cells = [here, nb[0] as usize, nb[1] as usize, nb[2] as usize, nb[3] as usize];
+            for (k, &p) in cells.iter().enumerate() {
+                let (mut de, mut hz) = (phi_de[p], phi_hz[p]);
+                if let Some(n) = &noise {
+                    de = (de + n.sample(&mut self.noise_rng)).max(0.0);
+                    hz = (hz + n.sample(&mut self.noise_rng)).max(0.0);
+                }
+                let others = counts[p] - (k == 0) as u32;
+                row[4 * k] = (de * de_scale) as f32;
+                row[4 * k + 1] = (hz * hz_scale) as f32;
+                row[4 * k + 2] = blocked[p] as u8 as f32;
+                row[4 * k + 3] = (others as f64 * count_scale) as f32;
+            }
+            row[20] = sim.crowded(i) as u8 as f32;
+            let mut j = 21;
+            if heading {
+                let (s, co) = sim.carriers()[i].heading.to_radians().sin_cos();
+                row[j] = s as f32;
+                row[j + 1] = co as f32;
+                j += 2;
+            }
+            if nearby {
+                let c = &sim.carriers()[i];
+                row[j] = sim.demands_within(c.x, c.y) as f32;
+            }
+        }
+        Ok(())
+    }
+
+    /// The global state for centralised critics: [`STATE_CHANNELS`] x height x width.
+    pub fn write_state(&self, out: &mut [f32]) -> Result<()> {
+        let sim = &self.sim;
+        let n = sim.torus().num_patches();
+        if out.len() != STATE_CHANNELS.len() * n {
+            return Err(Error::Input(format!(
+                "state buffer holds {} values, expected {}",
+                out.len(),
+                STATE_CHANNELS.len() * n
+            )));
+        }
+        out.fill(0.0);
+        let (de, rest) = out.split_at_mut(n);
+        let (hz, rest) = rest.split_at_mut(n);
+        let (bl, rest) = rest.split_at_mut(n);
+        let (cc, rest) = rest.split_at_mut(n);
+        let (rem, beacon) = rest.split_at_mut(n);
+        for p in 0..n {
+            de[p] = sim.phi_de()[p] as f32;
+            hz[p] = sim.phi_hz()[p] as f32;
+            bl[p] = sim.blocked()[p] as u8 as f32;
+            cc[p] = sim.patch_counts()[p] as f32;
+        }
+        for d in sim.demands() {
+            rem[d.patch as usize] = (d.remaining / d.required_time as f64) as f32;
+            beacon[d.patch as usize] = d.beacon as u8 as f32;
+        }
+        Ok(())
+    }
+
+    /// The episode's metrics so far (SPEC 10).
+    pub fn summary(&self) -> Summary {
+        self.sim.summary()
+    }
+}
+
+fn noise_rng(seed: u64) -> Pcg64 {
+    // A stream of its own, so sensor noise never changes the dynamics.
+    Pcg64::seed_from_u64(seed ^ 0x5EED_0F5E_4503_0B5E)
+}
+
+/// A batch of worlds stepped as one flat batch of agents (world-major: agent
+/// `w * C + i` is carrier `i` of world `w`). Worlds reset themselves when their
+/// episode ends; the final observation and the episode's metrics are kept until the
+/// next step.
+#[derive(Debug)]
+pub struct VecWorlds {
+    worlds: Vec<EnvWorld>,
+    /// Final observation of each world whose episode ended in the last step.
+    final_obs: Vec<Vec<f32>>,
+    /// Metrics and end kind of each world whose episode ended in the last step.
+    finished: Vec<Option<(Summary, StepEnd)>>,
+    pool: rayon::ThreadPool,
+}
+
+impl VecWorlds {
+    /// `num_worlds` worlds, world `i` seeded [`world_seed`]`(seed, i)`, stepped on
+    /// `threads` threads (0 = rayon's default). Results do not depend on `threads`.
+    pub fn new(cfg: Config, num_worlds: usize, seed: u64, threads: usize) -> Result<VecWorlds> {
+        if num_worlds == 0 {
+            return Err(Error::Input("num_worlds must be at least 1".into()));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| Error::Setup(format!("thread pool: {e}")))?;
+        let worlds = pool.install(|| {
+            use rayon::prelude::*;
+            (0..num_worlds)
+                .into_par_iter()
+                .map(|i| EnvWorld::new(cfg.clone(), world_seed(seed, i)))
+                .collect::<Result<Vec<_>>>()
+        })?;
+        let d = observation_size(&cfg);
+        let c = cfg.num_carriers as usize;
+        Ok(VecWorlds { worlds, final_obs: vec![vec![0.0; c * d]; num_worlds], finished: vec![None; num_worlds], pool })
+    }
+
+    pub fn num_worlds(&self) -> usize {
+        self.worlds.len()
+    }
+    pub fn num_carriers(&self) -> usize {
+        self.worlds[0].num_carriers()
+    }
+    pub fn num_agents(&self) -> usize {
+        self.num_worlds() * self.num_carriers()
+    }
+    pub fn observation_size(&self) -> usize {
+        observation_size(self.worlds[0].config())
+    }
+    pub fn worlds(&self) -> &[EnvWorld] {
+        &self.worlds
+    }
+
+    /// Reset every world (world `i` with `world_seed(seed, i)`, or the next seed of its
+    /// chain) and write the observations.
+    pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<()> {
+        self.check_len("observation", obs.len(), self.num_agents() * self.observation_size())?;
+        let per = self.num_carriers() * self.observation_size();
+        let (worlds, finished) = (&mut self.worlds, &mut self.finished);
+        self.pool.install(|| {
+            use rayon::prelude::*;
+            worlds.par_iter_mut().zip(obs.par_chunks_mut(per)).enumerate().try_for_each(|(i, (w, o))| {
+                w.reset(seed.map(|s| world_seed(s, i)))?;
+                w.write_observations(o)
+            })
+        })?;
+        finished.iter_mut().for_each(|f| *f = None);
+        Ok(())
+    }
+
+    fn check_len(&self, what: &str, got: usize, want: usize) -> Result<()> {
+        if got != want {
+            return Err(Error::Input(format!("{what} buffer holds {got} values, expected {want}")));
+        }
+        Ok(())
+    }
+
+    /// Step every world with `actions` (one per agent) and write observations, rewards
+    /// and end flags in place. A world whose episode ends is reset at once: its
+    /// observation is then the new episode's first, the final one is in
+    /// [`VecWorlds::final_observation`] and the metrics in [`VecWorlds::finished`].
+    pub fn step(
+        &mut self,
+        actions: &[i64],
+        obs: &mut [f32],
+        rewards: &mut [f32],
+        terminated: &mut [bool],
+        truncated: &mut [bool],
+    ) -> Result<()> {
+        let (a, d, c) = (self.num_agents(), self.observation_size(), self.num_carriers());
+        self.check_len("action", actions.len(), a)?;
+        self.check_len("observation", obs.len(), a * d)?;
+        self.check_len("reward", rewards.len(), a)?;
+        self.check_len("terminated", terminated.len(), a)?;
+        self.check_len("truncated", truncated.len(), a)?;
+        if let Some((k, &bad)) = actions.iter().enumerate().find(|(_, &x)| !(0..Action::COUNT as i64).contains(&x)) {
+            return Err(Error::Input(format!(
+                "agent {k} (world {}, carrier {}): action {bad} is not in 0..{}",
+                k / c,
+                k % c,
+                Action::COUNT
+            )));
+        }
+        let (worlds, final_obs, finished) = (&mut self.worlds, &mut self.final_obs, &mut self.finished);
+        self.pool.install(|| {
+            use rayon::prelude::*;
+            worlds
+                .par_iter_mut()
+                .zip(final_obs.par_iter_mut())
+                .zip(finished.par_iter_mut())
+                .zip(actions.par_chunks(c))
+                .zip(obs.par_chunks_mut(c * d))
+                .zip(rewards.par_chunks_mut(c))
+                .zip(terminated.par_chunks_mut(c))
+                .zip(truncated.par_chunks_mut(c))
+                .try_for_each(|(((((((w, fo), fin), act), o), r), te), tr)| -> Result<()> {
+                    let end = w.step(act, r)?;
+                    te.fill(end.terminated);
+                    tr.fill(end.truncated);
+                    if end.terminated || end.truncated {
+                        w.write_observations(fo)?;
+                        *fin = Some((w.summary(), end));
+                        w.reset(None)?;
+                    } else {
+                        *fin = None;
+                    }
+                    w.write_observations(o)
+                })
+        })
+    }
+
+    /// The final observation of world `w` if its episode ended in the last step.
+    pub fn final_observation(&self, w: usize) -> Option<&[f32]> {
+        self.finished.get(w)?.as_ref().map(|_| self.final_obs[w].as_slice())
+    }
+    /// The metrics and end kind of world `w` if its episode ended in the last step.
+    pub fn finished(&self, w: usize) -> Option<&(Summary, StepEnd)> {
+        self.finished.get(w)?.as_ref()
+    }
+}

@@ -1,0 +1,21 @@
+//! X-SYCON swarm simulator core.
+//!
+//! A faithful, fast implementation of the reference model in `shared/SPEC.md`:
+//! scalar demand and hazard fields diffusing on a torus, carriers climbing
+//! U = phi_de - kappa phi_hz, service, and the paper's metrics. This crate has no
+//! Python in it; `xsycon-py` binds it.
+
+pub mod config;
+pub mod env;
+pub mod error;
+pub mod fields;
+pub mod reference;
+pub mod runner;
+pub mod sim;
+pub mod sweep;
+pub mod torus;
+
+pub use config::{Config, Diffusion, ObsScale, RunEnd};
+pub use error::{Error, Result};
+pub use sim::{Action, Carrier, Demand, DemandRecord, EndReason, Simulation, Summary};
+pub use torus::Torus;

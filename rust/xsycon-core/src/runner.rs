@@ -1,0 +1,76 @@
+//! Run many independent simulations in parallel (rayon) and hand each result to the
+//! calling thread as it finishes. The caller writes, reports progress and may cancel;
+//! runs already started still finish and are handed over, so nothing finished is lost.
+
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::sim::{Simulation, Summary};
+use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::Duration;
+
+/// One run to do: a config and a seed.
+#[derive(Debug, Clone)]
+pub struct RunTask {
+    pub config: Config,
+    pub seed: u64,
+}
+
+/// Run `tasks` on `jobs` threads. `on_event(Some((index, result)))` is called on the
+/// calling thread for each finished run, in completion order, and `on_event(None)` at
+/// least every 100 ms while waiting (for Ctrl-C checks). Returning `Break` stops new runs from
+/// starting; the function then returns `Err(Error::Interrupted)` after handing over
+/// the runs in flight. Each run is independent and seeded, so results do not depend
+/// on `jobs`.
+pub fn run_parallel(
+    tasks: &[RunTask],
+    jobs: usize,
+    mut on_event: impl FnMut(Option<(usize, Result<Summary>)>) -> ControlFlow<()>,
+) -> Result<()> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .map_err(|e| Error::Setup(format!("thread pool: {e}")))?;
+    let cancel = AtomicBool::new(false);
+    let (tx, rx) = mpsc::channel::<(usize, Result<Summary>)>();
+    let mut stopped = false;
+    std::thread::scope(|scope| {
+        let cancel = &cancel;
+        scope.spawn(move || {
+            pool.install(|| {
+                use rayon::prelude::*;
+                (0..tasks.len()).into_par_iter().for_each_with(tx, |tx, i| {
+                    if cancel.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    let t = &tasks[i];
+                    let result = Simulation::new(t.config.clone(), t.seed, false).map(|mut s| s.run());
+                    let _ = tx.send((i, result));
+                });
+            });
+        });
+        loop {
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok((i, r)) => {
+                    if on_event(Some((i, r))).is_break() {
+                        stopped = true;
+                        cancel.store(true, Ordering::Relaxed);
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    if !stopped && on_event(None).is_break() {
+                        stopped = true;
+                        cancel.store(true, Ordering::Relaxed);
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            }
+        }
+    });
+    if stopped {
+        Err(Error::Interrupted)
+    } else {
+        Ok(())
+    }
+}

@@ -1,0 +1,206 @@
+//! World geometry (SPEC 1): a W x H lattice of patches wrapping in both axes, with
+//! NetLogo coordinates (odd sizes centred on 0) and continuous carrier positions.
+
+/// Patch lattice and the continuous plane over it. Patches are stored row-major,
+/// index = (pycor - min_pycor) * width + (pxcor - min_pxcor).
+#[derive(Debug, Clone)]
+pub struct Torus {
+    pub width: usize,
+    pub height: usize,
+    pub min_pxcor: i32,
+    pub min_pycor: i32,
+    /// The four von Neumann neighbours of each patch, in the order N, E, S, W.
+    pub neighbours4: Vec<[u32; 4]>,
+}
+
+/// Direction offsets in the order of [`Torus::neighbours4`]: N (+y), E (+x), S, W.
+pub const DIRECTIONS: [(i32, i32); 4] = [(0, 1), (1, 0), (0, -1), (-1, 0)];
+
+impl Torus {
+    pub fn new(width: usize, height: usize) -> Torus {
+        // NetLogo centres odd sizes on 0 (-16..16 for 33); an even size gets the extra
+        // patch on the negative side (-2..1 for 4).
+        let min_pxcor = -((width / 2) as i32);
+        let min_pycor = -((height / 2) as i32);
+        let mut t = Torus { width, height, min_pxcor, min_pycor, neighbours4: Vec::new() };
+        t.neighbours4 = (0..width * height)
+            .map(|i| {
+                let (px, py) = t.coords(i);
+                DIRECTIONS.map(|(dx, dy)| t.index(px + dx, py + dy) as u32)
+            })
+            .collect();
+        t
+    }
+
+    pub fn num_patches(&self) -> usize {
+        self.width * self.height
+    }
+    pub fn max_pxcor(&self) -> i32 {
+        self.min_pxcor + self.width as i32 - 1
+    }
+    pub fn max_pycor(&self) -> i32 {
+        self.min_pycor + self.height as i32 - 1
+    }
+
+    /// Patch index of (pxcor, pycor), wrapping coordinates outside the world.
+    #[inline]
+    pub fn index(&self, pxcor: i32, pycor: i32) -> usize {
+        let ix = (pxcor - self.min_pxcor).rem_euclid(self.width as i32) as usize;
+        let iy = (pycor - self.min_pycor).rem_euclid(self.height as i32) as usize;
+        iy * self.width + ix
+    }
+
+    /// (pxcor, pycor) of a patch index.
+    #[inline]
+    pub fn coords(&self, index: usize) -> (i32, i32) {
+        ((index % self.width) as i32 + self.min_pxcor, (index / self.width) as i32 + self.min_pycor)
+    }
+
+    /// The patch a point belongs to: (round(x), round(y)) with .5 rounding up.
+    #[inline]
+    pub fn patch_of(&self, x: f64, y: f64) -> usize {
+        self.index((x + 0.5).floor() as i32, (y + 0.5).floor() as i32)
+    }
+
+    #[inline]
+    fn wrap(v: f64, lo: f64, size: f64) -> f64 {
+        let r = (v - lo).rem_euclid(size);
+        // rem_euclid can return `size` itself for a tiny negative input.
+        if r >= size {
+            lo
+        } else {
+            lo + r
+        }
+    }
+
+    /// Wrap a point into [min - 0.5, max + 0.5) on both axes.
+    #[inline]
+    pub fn wrap_point(&self, x: f64, y: f64) -> (f64, f64) {
+        (
+            Self::wrap(x, self.min_pxcor as f64 - 0.5, self.width as f64),
+            Self::wrap(y, self.min_pycor as f64 - 0.5, self.height as f64),
+        )
+    }
+
+    #[inline]
+    fn shortest(d: f64, size: f64) -> f64 {
+        d - size * (d / size).round()
+    }
+
+    /// Shortest wrapped displacement from (x1, y1) to (x2, y2).
+    #[inline]
+    pub fn displacement(&self, x1: f64, y1: f64, x2: f64, y2: f64) -> (f64, f64) {
+        (Self::shortest(x2 - x1, self.width as f64), Self::shortest(y2 - y1, self.height as f64))
+    }
+
+    /// Euclidean distance along the shortest wrapped displacement.
+    #[inline]
+    pub fn distance(&self, x1: f64, y1: f64, x2: f64, y2: f64) -> f64 {
+        let (dx, dy) = self.displacement(x1, y1, x2, y2);
+        dx.hypot(dy)
+    }
+
+    /// Heading in degrees (0 = north, clockwise) from (x1, y1) towards (x2, y2), or
+    /// `None` when the two points coincide (NetLogo's `face` then leaves the heading).
+    #[inline]
+    pub fn heading_towards(&self, x1: f64, y1: f64, x2: f64, y2: f64) -> Option<f64> {
+        let (dx, dy) = self.displacement(x1, y1, x2, y2);
+        if dx == 0.0 && dy == 0.0 {
+            return None;
+        }
+        Some(dx.atan2(dy).to_degrees().rem_euclid(360.0))
+    }
+
+    /// The point `dist` ahead of (x, y) along `heading` (degrees), wrapped.
+    #[inline]
+    pub fn ahead(&self, x: f64, y: f64, heading: f64, dist: f64) -> (f64, f64) {
+        let (s, c) = heading.to_radians().sin_cos();
+        self.wrap_point(x + dist * s, y + dist * c)
+    }
+
+    /// The distinct patch indices whose area can hold a point within `radius` of (x, y),
+    /// or `None` when that box covers a whole axis (then the caller scans everything).
+    pub fn patch_box(&self, x: f64, y: f64, radius: f64) -> Option<(i32, i32, i32, i32)> {
+        let lo_x = (x - radius + 0.5).floor() as i32;
+        let hi_x = (x + radius + 0.5).floor() as i32;
+        let lo_y = (y - radius + 0.5).floor() as i32;
+        let hi_y = (y + radius + 0.5).floor() as i32;
+        if (hi_x - lo_x + 1) as usize >= self.width || (hi_y - lo_y + 1) as usize >= self.height {
+            None
+        } else {
+            Some((lo_x, hi_x, lo_y, hi_y))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coordinates_are_netlogo_centred() {
+        let t = Torus::new(33, 33);
+        assert_eq!((t.min_pxcor, t.max_pxcor()), (-16, 16));
+        assert_eq!(t.coords(t.index(-16, -16)), (-16, -16));
+        assert_eq!(t.index(17, 0), t.index(-16, 0));
+        assert_eq!(t.index(0, -17), t.index(0, 16));
+        let e = Torus::new(4, 6);
+        assert_eq!((e.min_pxcor, e.max_pxcor(), e.min_pycor, e.max_pycor()), (-2, 1, -3, 2));
+    }
+
+    #[test]
+    fn patch_rounding_half_up() {
+        let t = Torus::new(33, 33);
+        assert_eq!(t.patch_of(0.49, 0.0), t.index(0, 0));
+        assert_eq!(t.patch_of(0.5, 0.0), t.index(1, 0));
+        assert_eq!(t.patch_of(-0.5, 0.0), t.index(0, 0));
+        assert_eq!(t.patch_of(-0.51, -1.5), t.index(-1, -1));
+        assert_eq!(t.patch_of(16.49, 0.0), t.index(16, 0));
+    }
+
+    #[test]
+    fn wrap_into_half_open_interval() {
+        let t = Torus::new(33, 33);
+        assert_eq!(t.wrap_point(16.5, 0.0).0, -16.5);
+        assert!((t.wrap_point(17.0, -17.0).0 - (-16.0)).abs() < 1e-12);
+        assert!((t.wrap_point(0.0, -17.0).1 - 16.0).abs() < 1e-12);
+        let (x, _) = t.wrap_point(-16.5 - 1e-18, 0.0);
+        assert!((-16.5..16.5).contains(&x));
+    }
+
+    #[test]
+    fn wrapped_distance_takes_the_short_way() {
+        let t = Torus::new(33, 33);
+        assert!((t.distance(-16.0, 0.0, 16.0, 0.0) - 1.0).abs() < 1e-12);
+        assert!((t.distance(0.0, 16.0, 0.0, -16.0) - 1.0).abs() < 1e-12);
+        assert!((t.distance(-16.0, -16.0, 16.0, 16.0) - 2f64.sqrt()).abs() < 1e-12);
+        assert!((t.distance(0.0, 0.0, 3.0, 4.0) - 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn heading_and_advance_geometry() {
+        let t = Torus::new(33, 33);
+        let h = |x2, y2| t.heading_towards(0.0, 0.0, x2, y2).unwrap();
+        assert!((h(0.0, 1.0) - 0.0).abs() < 1e-12);
+        assert!((h(1.0, 0.0) - 90.0).abs() < 1e-12);
+        assert!((h(0.0, -1.0) - 180.0).abs() < 1e-12);
+        assert!((h(-1.0, 0.0) - 270.0).abs() < 1e-12);
+        assert!((h(1.0, 1.0) - 45.0).abs() < 1e-12);
+        // Across the seam, the heading points the short way (west).
+        assert!((t.heading_towards(-16.0, 0.0, 16.0, 0.0).unwrap() - 270.0).abs() < 1e-12);
+        assert!(t.heading_towards(1.0, 1.0, 1.0, 1.0).is_none());
+        let (x, y) = t.ahead(0.0, 0.0, 90.0, 1.0);
+        assert!((x - 1.0).abs() < 1e-12 && y.abs() < 1e-12);
+        let (x, y) = t.ahead(0.3, 0.2, 45.0, 1.0);
+        assert!((x - (0.3 + 0.5f64.sqrt())).abs() < 1e-12 && (y - (0.2 + 0.5f64.sqrt())).abs() < 1e-12);
+        let (x, _) = t.ahead(16.2, 0.0, 90.0, 1.0);
+        assert!((x - (-15.8)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn neighbours_are_n_e_s_w_and_wrap() {
+        let t = Torus::new(33, 33);
+        let n = t.neighbours4[t.index(16, 16)];
+        assert_eq!(n, [t.index(16, -16), t.index(-16, 16), t.index(16, 15), t.index(15, 16)].map(|i| i as u32));
+    }
+}

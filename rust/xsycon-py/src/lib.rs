@@ -1,0 +1,762 @@
+//! `xsycon_env._core`: the PyO3 binding of xsycon-core. Nothing here but conversion:
+//! errors map to Python exceptions in one place (`to_py_err`), all real work runs with
+//! the GIL released (`detached`), and buffers from Python are written in place after
+//! their dtype, shape and layout are checked (`buffer_mut`).
+
+use numpy::{
+    dtype, Element, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadwriteArrayDyn,
+    PyUntypedArray, PyUntypedArrayMethods,
+};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use xsycon_core::{env, reference, sweep, Config, Error, Simulation, Summary};
+
+create_exception!(_core, ConfigError, PyValueError, "A config key is unknown, has the wrong type, or is out of range.");
+create_exception!(
+    _core,
+    SetupError,
+    PyRuntimeError,
+    "The world could not be set up (for example, no room for the carriers)."
+);
+create_exception!(_core, TableError, PyValueError, "A CSV or reference table is malformed.");
+
+/// The one place core errors become Python exceptions.
+fn to_py_err(e: Error) -> PyErr {
+    match e {
+        Error::Config(m) => ConfigError::new_err(m),
+        Error::Input(m) => PyValueError::new_err(m),
+        Error::Setup(m) => SetupError::new_err(m),
+        e @ Error::Io { .. } => PyOSError::new_err(e.to_string()),
+        e @ Error::Table { .. } => TableError::new_err(e.to_string()),
+        Error::Interrupted => PyKeyboardInterrupt::new_err("interrupted"),
+    }
+}
+
+/// Run `f` with the GIL released (all simulation work goes through here).
+fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> T {
+    py.detach(f)
+}
+
+/// Borrow a caller's numpy array for writing, checking dtype, shape and C-contiguity
+/// and naming the buffer and what was expected when one is wrong.
+fn buffer_mut<'py, T: Element>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    shape: &[usize],
+) -> PyResult<PyReadwriteArrayDyn<'py, T>> {
+    let py = obj.py();
+    let arr = obj
+        .cast::<PyUntypedArray>()
+        .map_err(|_| PyTypeError::new_err(format!("{name}: expected a numpy array, got {}", type_name(obj))))?;
+    let want = dtype::<T>(py);
+    if !arr.dtype().is_equiv_to(&want) {
+        return Err(PyTypeError::new_err(format!("{name}: expected dtype {}, got {}", want, arr.dtype())));
+    }
+    if arr.shape() != shape {
+        return Err(PyValueError::new_err(format!("{name}: expected shape {shape:?}, got {:?}", arr.shape())));
+    }
+    if !arr.is_c_contiguous() {
+        return Err(PyValueError::new_err(format!("{name}: expected a C-contiguous array")));
+    }
+    let typed = obj.cast::<PyArrayDyn<T>>().map_err(|e| PyTypeError::new_err(format!("{name}: {e}")))?;
+    typed.try_readwrite().map_err(|e| {
+        PyValueError::new_err(format!(
+            "{name}: cannot write into it ({e}); pass a writeable array not borrowed elsewhere"
+        ))
+    })
+}
+
+/// Read-only borrow of an action array (int64, given shape).
+fn actions_of<'py>(obj: &Bound<'py, PyAny>, shape: &[usize]) -> PyResult<numpy::PyReadonlyArrayDyn<'py, i64>> {
+    let arr = obj
+        .cast::<PyUntypedArray>()
+        .map_err(|_| PyTypeError::new_err(format!("actions: expected a numpy array, got {}", type_name(obj))))?;
+    let want = dtype::<i64>(obj.py());
+    if !arr.dtype().is_equiv_to(&want) {
+        return Err(PyTypeError::new_err(format!("actions: expected dtype int64, got {}", arr.dtype())));
+    }
+    if arr.shape() != shape {
+        return Err(PyValueError::new_err(format!("actions: expected shape {shape:?}, got {:?}", arr.shape())));
+    }
+    let typed = obj.cast::<PyArrayDyn<i64>>().map_err(|e| PyTypeError::new_err(format!("actions: {e}")))?;
+    typed.try_readonly().map_err(|e| PyValueError::new_err(format!("actions: {e}")))
+}
+
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "an unknown type".into())
+}
+
+fn slice_mut<'a, T: Element>(a: &'a mut PyReadwriteArrayDyn<'_, T>) -> &'a mut [T] {
+    a.as_slice_mut().expect("checked C-contiguous")
+}
+
+// ---- config ------------------------------------------------------------------------
+
+fn py_to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
+    if let Ok(b) = obj.cast::<pyo3::types::PyBool>() {
+        return Ok(toml::Value::Boolean(b.is_true()));
+    }
+    if let Ok(i) = obj.extract::<i64>() {
+        if obj.is_instance_of::<pyo3::types::PyInt>() || obj.hasattr("__index__")? {
+            return Ok(toml::Value::Integer(i));
+        }
+    }
+    if let Ok(f) = obj.extract::<f64>() {
+        return Ok(toml::Value::Float(f));
+    }
+    if let Ok(s) = obj.extract::<String>() {
+        return Ok(toml::Value::String(s));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let mut t = toml::Table::new();
+        for (k, v) in d.iter() {
+            let k: String = k.extract()?;
+            let sub = format!("{key}.{k}");
+            t.insert(k, py_to_toml(&v, &sub)?);
+        }
+        return Ok(toml::Value::Table(t));
+    }
+    if let Ok(l) = obj.cast::<PyList>() {
+        return Ok(toml::Value::Array(l.iter().map(|v| py_to_toml(&v, key)).collect::<PyResult<_>>()?));
+    }
+    Err(ConfigError::new_err(format!("key `{key}`: cannot use a value of type {} in a config", type_name(obj))))
+}
+
+fn toml_to_py<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        toml::Value::String(s) => s.into_pyobject(py)?.into_any(),
+        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
+        toml::Value::Float(f) => f.into_pyobject(py)?.into_any(),
+        toml::Value::Boolean(b) => pyo3::types::PyBool::new(py, *b).to_owned().into_any(),
+        toml::Value::Datetime(d) => d.to_string().into_pyobject(py)?.into_any(),
+        toml::Value::Array(a) => {
+            PyList::new(py, a.iter().map(|x| toml_to_py(py, x)).collect::<PyResult<Vec<_>>>()?)?.into_any()
+        }
+        toml::Value::Table(t) => {
+            let d = PyDict::new(py);
+            for (k, x) in t {
+                d.set_item(k, toml_to_py(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+fn overrides_from(overrides: Option<&Bound<'_, PyDict>>) -> PyResult<toml::Table> {
+    let mut items = Vec::new();
+    if let Some(d) = overrides {
+        for (k, v) in d.iter() {
+            let k: String = k.extract()?;
+            let value = py_to_toml(&v, &k)?;
+            items.push((k, value));
+        }
+    }
+    Ok(xsycon_core::config::overrides_table(items))
+}
+
+/// A validated model configuration. Field names are SPEC's parameter names; read them
+/// as attributes (`cfg.kappa`, `cfg.reward["team"]`).
+#[pyclass(name = "Config", module = "xsycon_env._core", frozen, from_py_object)]
+#[derive(Clone)]
+struct PyConfig {
+    inner: Config,
+}
+
+#[pymethods]
+impl PyConfig {
+    /// Load `path` (a TOML file of overrides; None = the paper defaults) and apply
+    /// `overrides` (a dict; nested dicts or dotted keys reach `observation`/`reward`).
+    #[staticmethod]
+    #[pyo3(signature = (path=None, overrides=None))]
+    fn load(path: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<PyConfig> {
+        let over = overrides_from(overrides)?;
+        Config::load(path.as_deref(), over).map(|inner| PyConfig { inner }).map_err(to_py_err)
+    }
+
+    /// Parse a TOML document of overrides over the paper defaults.
+    #[staticmethod]
+    fn from_toml(text: &str) -> PyResult<PyConfig> {
+        let t: toml::Table = text.parse().map_err(|e| ConfigError::new_err(format!("{e}")))?;
+        Config::from_table(t).map(|inner| PyConfig { inner }).map_err(to_py_err)
+    }
+
+    /// A copy with some keys changed (validated).
+    #[pyo3(signature = (**overrides))]
+    fn replace(&self, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<PyConfig> {
+        let mut t: toml::Table = self.inner.to_toml().parse().expect("own toml parses");
+        xsycon_core::config::merge_tables(&mut t, overrides_from(overrides)?);
+        Config::from_table(t).map(|inner| PyConfig { inner }).map_err(to_py_err)
+    }
+
+    /// Every key and value, as a dict (nested for `observation` and `reward`).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        toml_to_py(py, &toml::Value::try_from(&self.inner).expect("config serialises"))
+    }
+
+    /// Every key and value, as a TOML document that loads back to this config.
+    fn to_toml(&self) -> String {
+        self.inner.to_toml()
+    }
+
+    fn __getattr__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        let v = toml::Value::try_from(&self.inner).expect("config serialises");
+        match v.get(name) {
+            Some(x) => toml_to_py(py, x),
+            None => Err(pyo3::exceptions::PyAttributeError::new_err(format!("Config has no key `{name}`"))),
+        }
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.extract::<PyConfig>().map(|o| o.inner == self.inner).unwrap_or(false)
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let ctor = slf.get_type().getattr("from_toml")?;
+        Ok((ctor, (slf.get().inner.to_toml(),)))
+    }
+
+    fn __repr__(&self) -> String {
+        let d = Config::default();
+        let a: toml::Table = self.inner.to_toml().parse().expect("toml");
+        let b: toml::Table = d.to_toml().parse().expect("toml");
+        let diff: Vec<String> =
+            a.iter().filter(|(k, v)| b.get(*k) != Some(v)).map(|(k, v)| format!("{k}={v}")).collect();
+        format!("Config({})", diff.join(", "))
+    }
+
+    #[getter]
+    fn observation_size(&self) -> usize {
+        env::observation_size(&self.inner)
+    }
+    #[getter]
+    fn observation_names(&self) -> Vec<String> {
+        env::observation_names(&self.inner)
+    }
+}
+
+fn config_of(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Config> {
+    match obj {
+        None => Ok(Config::default()),
+        Some(o) if o.is_none() => Ok(Config::default()),
+        Some(o) => o
+            .extract::<PyConfig>()
+            .map(|c| c.inner)
+            .map_err(|_| PyTypeError::new_err(format!("config: expected an xsycon_env Config, got {}", type_name(o)))),
+    }
+}
+
+// ---- shared read views ----------------------------------------------------------
+
+fn summary_dict<'py>(py: Python<'py>, s: &Summary) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("ticks", s.ticks)?;
+    d.set_item("spawned", s.spawned)?;
+    d.set_item("served", s.served)?;
+    d.set_item("missed", s.missed)?;
+    for (k, v) in Summary::METRICS.iter().zip(s.metric_values()) {
+        d.set_item(*k, v)?;
+    }
+    Ok(d)
+}
+
+fn readonly<'py, T>(a: Bound<'py, T>) -> PyResult<Bound<'py, T>> {
+    a.as_any().call_method1("setflags", (false,))?;
+    Ok(a)
+}
+
+fn field<'py>(py: Python<'py>, sim: &Simulation, v: &[f64]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let t = sim.torus();
+    readonly(PyArray1::from_slice(py, v).reshape([t.height, t.width])?)
+}
+
+/// Read accessors shared by Simulation and World, as free functions over &Simulation.
+mod views {
+    use super::*;
+    pub fn blocked<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        let t = sim.torus();
+        readonly(PyArray1::from_slice(py, sim.blocked()).reshape([t.height, t.width])?)
+    }
+    pub fn carriers<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows: Vec<f64> = sim.carriers().iter().flat_map(|c| [c.x, c.y, c.heading, c.energy as f64]).collect();
+        readonly(PyArray1::from_vec(py, rows).reshape([sim.carriers().len(), 4])?)
+    }
+    pub fn demands<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let ds = sim.demands();
+        d.set_item("id", readonly(PyArray1::from_vec(py, ds.iter().map(|x| x.id as i64).collect()))?)?;
+        d.set_item("pxcor", readonly(PyArray1::from_vec(py, ds.iter().map(|x| x.pxcor as i64).collect()))?)?;
+        d.set_item("pycor", readonly(PyArray1::from_vec(py, ds.iter().map(|x| x.pycor as i64).collect()))?)?;
+        d.set_item("t_create", readonly(PyArray1::from_vec(py, ds.iter().map(|x| x.t_create as i64).collect()))?)?;
+        d.set_item("t_first", readonly(PyArray1::from_vec(py, ds.iter().map(|x| x.t_first).collect()))?)?;
+        d.set_item(
+            "required_time",
+            readonly(PyArray1::from_vec(py, ds.iter().map(|x| x.required_time as f64).collect()))?,
+        )?;
+        d.set_item("remaining", readonly(PyArray1::from_vec(py, ds.iter().map(|x| x.remaining).collect()))?)?;
+        d.set_item("urgency", readonly(PyArray1::from_vec(py, ds.iter().map(|x| x.urgency).collect()))?)?;
+        d.set_item("beacon", readonly(PyArray1::from_vec(py, ds.iter().map(|x| x.beacon).collect()))?)?;
+        Ok(d)
+    }
+}
+
+// ---- Simulation --------------------------------------------------------------------
+
+/// One seeded run of the reference model with the built-in greedy controller.
+#[pyclass(name = "Simulation", module = "xsycon_env._core")]
+struct PySimulation {
+    sim: Simulation,
+}
+
+#[pymethods]
+impl PySimulation {
+    #[new]
+    #[pyo3(signature = (config=None, seed=0, record_events=false))]
+    fn new(py: Python<'_>, config: Option<&Bound<'_, PyAny>>, seed: u64, record_events: bool) -> PyResult<Self> {
+        let cfg = config_of(config)?;
+        detached(py, || Simulation::new(cfg, seed, record_events)).map(|sim| PySimulation { sim }).map_err(to_py_err)
+    }
+
+    /// Advance `n` ticks (fewer if the run ends); returns whether the run has ended.
+    #[pyo3(signature = (n=1))]
+    fn step(&mut self, py: Python<'_>, n: u64) -> bool {
+        let sim = &mut self.sim;
+        detached(py, || {
+            for _ in 0..n {
+                if sim.ended().is_some() {
+                    break;
+                }
+                sim.step();
+            }
+            sim.ended().is_some()
+        })
+    }
+
+    /// Run to the end; returns the metrics (SPEC 10) and counts.
+    fn run<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let sim = &mut self.sim;
+        let s = detached(py, || sim.run());
+        summary_dict(py, &s)
+    }
+
+    /// The metrics as of now.
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        summary_dict(py, &self.sim.summary())
+    }
+
+    /// The per-demand log (demands that ended), as a dict of arrays; needs record_events=True.
+    fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let log = self
+            .sim
+            .events()
+            .ok_or_else(|| PyValueError::new_err("events: create the Simulation with record_events=True"))?;
+        let d = PyDict::new(py);
+        let col = |f: &dyn Fn(&xsycon_core::DemandRecord) -> i64| PyArray1::from_vec(py, log.iter().map(f).collect());
+        d.set_item("id", col(&|r| r.id as i64))?;
+        d.set_item("pxcor", col(&|r| r.pxcor as i64))?;
+        d.set_item("pycor", col(&|r| r.pycor as i64))?;
+        d.set_item("required_time", col(&|r| r.required_time as i64))?;
+        d.set_item("t_create", col(&|r| r.t_create as i64))?;
+        d.set_item("t_first", col(&|r| r.t_first))?;
+        d.set_item("t_done", col(&|r| r.t_done as i64))?;
+        d.set_item("ttfr", col(&|r| r.ttfr))?;
+        d.set_item("latency", col(&|r| r.latency as i64))?;
+        d.set_item("missed", PyArray1::from_vec(py, log.iter().map(|r| r.missed).collect()))?;
+        Ok(d)
+    }
+
+    #[getter]
+    fn ticks(&self) -> u32 {
+        self.sim.ticks()
+    }
+    #[getter]
+    fn done(&self) -> bool {
+        self.sim.ended().is_some()
+    }
+    #[getter]
+    fn config(&self) -> PyConfig {
+        PyConfig { inner: self.sim.config().clone() }
+    }
+    /// phi_de as a read-only (height, width) array; row r is pycor = min_pycor + r.
+    #[getter]
+    fn phi_de<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        field(py, &self.sim, self.sim.phi_de())
+    }
+    #[getter]
+    fn phi_hz<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        field(py, &self.sim, self.sim.phi_hz())
+    }
+    #[getter]
+    fn blocked<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        views::blocked(py, &self.sim)
+    }
+    /// Carriers as a read-only (C, 4) array of x, y, heading, energy.
+    #[getter]
+    fn carriers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        views::carriers(py, &self.sim)
+    }
+    /// Active demands as a dict of read-only arrays.
+    #[getter]
+    fn demands<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        views::demands(py, &self.sim)
+    }
+    /// Coverage counts as a read-only (16, 16) array (row = y bin).
+    #[getter]
+    fn coverage<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u64>>> {
+        readonly(PyArray1::from_slice(py, self.sim.coverage()).reshape([16, 16])?)
+    }
+}
+
+// ---- World (one environment) ------------------------------------------------------------
+
+/// One world as a multi-agent environment: observations, actions, rewards.
+#[pyclass(name = "World", module = "xsycon_env._core")]
+struct PyWorld {
+    world: env::EnvWorld,
+}
+
+#[pymethods]
+impl PyWorld {
+    #[new]
+    #[pyo3(signature = (config=None, seed=0))]
+    fn new(py: Python<'_>, config: Option<&Bound<'_, PyAny>>, seed: u64) -> PyResult<Self> {
+        let cfg = config_of(config)?;
+        detached(py, || env::EnvWorld::new(cfg, seed)).map(|world| PyWorld { world }).map_err(to_py_err)
+    }
+
+    /// Start a new episode (`seed` None = the next seed of the chain) and write the
+    /// observations into `obs` (float32, (C, observation_size)).
+    #[pyo3(signature = (obs, seed=None))]
+    fn reset(&mut self, py: Python<'_>, obs: &Bound<'_, PyAny>, seed: Option<u64>) -> PyResult<()> {
+        let shape = [self.world.num_carriers(), env::observation_size(self.world.config())];
+        let mut o = buffer_mut::<f32>(obs, "obs", &shape)?;
+        let (w, o) = (&mut self.world, slice_mut(&mut o));
+        detached(py, || w.reset(seed).and_then(|_| w.write_observations(o))).map_err(to_py_err)
+    }
+
+    /// One tick with `actions` (int64, (C,)); writes `obs` and `rewards` (float32, (C,))
+    /// in place and returns (terminated, truncated).
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        actions: &Bound<'_, PyAny>,
+        obs: &Bound<'_, PyAny>,
+        rewards: &Bound<'_, PyAny>,
+    ) -> PyResult<(bool, bool)> {
+        let c = self.world.num_carriers();
+        let a = actions_of(actions, &[c])?;
+        let mut o = buffer_mut::<f32>(obs, "obs", &[c, env::observation_size(self.world.config())])?;
+        let mut r = buffer_mut::<f32>(rewards, "rewards", &[c])?;
+        let (w, a, o, r) = (&mut self.world, a.as_slice().expect("contiguous"), slice_mut(&mut o), slice_mut(&mut r));
+        let end = detached(py, || {
+            let end = w.step(a, r)?;
+            w.write_observations(o)?;
+            Ok::<_, Error>(end)
+        })
+        .map_err(to_py_err)?;
+        Ok((end.terminated, end.truncated))
+    }
+
+    /// Write the global state (float32, (6, height, width)).
+    fn state(&self, out: &Bound<'_, PyAny>) -> PyResult<()> {
+        let t = self.world.simulation().torus();
+        let mut o = buffer_mut::<f32>(out, "state", &[env::STATE_CHANNELS.len(), t.height, t.width])?;
+        self.world.write_state(slice_mut(&mut o)).map_err(to_py_err)
+    }
+
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        summary_dict(py, &self.world.summary())
+    }
+
+    #[getter]
+    fn config(&self) -> PyConfig {
+        PyConfig { inner: self.world.config().clone() }
+    }
+    #[getter]
+    fn ticks(&self) -> u32 {
+        self.world.simulation().ticks()
+    }
+    #[getter]
+    fn episode_seed(&self) -> u64 {
+        self.world.episode_seed()
+    }
+    #[getter]
+    fn phi_de<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = self.world.simulation();
+        field(py, s, s.phi_de())
+    }
+    #[getter]
+    fn phi_hz<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = self.world.simulation();
+        field(py, s, s.phi_hz())
+    }
+    #[getter]
+    fn blocked<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        views::blocked(py, self.world.simulation())
+    }
+    #[getter]
+    fn carriers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        views::carriers(py, self.world.simulation())
+    }
+    #[getter]
+    fn demands<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        views::demands(py, self.world.simulation())
+    }
+}
+
+// ---- VecWorlds ---------------------------------------------------------------------------
+
+/// N worlds x C carriers stepped as one flat batch of agents, in parallel.
+#[pyclass(name = "VecWorlds", module = "xsycon_env._core")]
+struct PyVecWorlds {
+    worlds: env::VecWorlds,
+}
+
+#[pymethods]
+impl PyVecWorlds {
+    #[new]
+    #[pyo3(signature = (config=None, num_worlds=1, seed=0, threads=0))]
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        num_worlds: usize,
+        seed: u64,
+        threads: usize,
+    ) -> PyResult<Self> {
+        let cfg = config_of(config)?;
+        detached(py, || env::VecWorlds::new(cfg, num_worlds, seed, threads))
+            .map(|worlds| PyVecWorlds { worlds })
+            .map_err(to_py_err)
+    }
+
+    #[getter]
+    fn num_worlds(&self) -> usize {
+        self.worlds.num_worlds()
+    }
+    #[getter]
+    fn num_carriers(&self) -> usize {
+        self.worlds.num_carriers()
+    }
+    #[getter]
+    fn num_agents(&self) -> usize {
+        self.worlds.num_agents()
+    }
+    #[getter]
+    fn observation_size(&self) -> usize {
+        self.worlds.observation_size()
+    }
+
+    /// Reset every world and write `obs` (float32, (num_agents, observation_size)).
+    #[pyo3(signature = (obs, seed=None))]
+    fn reset(&mut self, py: Python<'_>, obs: &Bound<'_, PyAny>, seed: Option<u64>) -> PyResult<()> {
+        let mut o = buffer_mut::<f32>(obs, "obs", &[self.worlds.num_agents(), self.worlds.observation_size()])?;
+        let (w, o) = (&mut self.worlds, slice_mut(&mut o));
+        detached(py, || w.reset(seed, o)).map_err(to_py_err)
+    }
+
+    /// Step every world in place; returns the indices of worlds whose episode ended
+    /// (they have already been reset).
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        actions: &Bound<'_, PyAny>,
+        obs: &Bound<'_, PyAny>,
+        rewards: &Bound<'_, PyAny>,
+        terminated: &Bound<'_, PyAny>,
+        truncated: &Bound<'_, PyAny>,
+    ) -> PyResult<Vec<usize>> {
+        let n = self.worlds.num_agents();
+        let a = actions_of(actions, &[n])?;
+        let mut o = buffer_mut::<f32>(obs, "obs", &[n, self.worlds.observation_size()])?;
+        let mut r = buffer_mut::<f32>(rewards, "rewards", &[n])?;
+        let mut te = buffer_mut::<bool>(terminated, "terminated", &[n])?;
+        let mut tr = buffer_mut::<bool>(truncated, "truncated", &[n])?;
+        let (w, a) = (&mut self.worlds, a.as_slice().expect("contiguous"));
+        let (o, r, te, tr) = (slice_mut(&mut o), slice_mut(&mut r), slice_mut(&mut te), slice_mut(&mut tr));
+        detached(py, || w.step(a, o, r, te, tr)).map_err(to_py_err)?;
+        Ok((0..self.worlds.num_worlds()).filter(|&i| self.worlds.finished(i).is_some()).collect())
+    }
+
+    /// For a world that ended in the last step: (metrics dict, terminated, truncated);
+    /// its final observation is written into `out` (float32, (C, observation_size)).
+    fn finished<'py>(
+        &self,
+        py: Python<'py>,
+        world: usize,
+        out: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyDict>, bool, bool)> {
+        let (s, end) = self
+            .worlds
+            .finished(world)
+            .ok_or_else(|| PyValueError::new_err(format!("world {world} did not end in the last step")))?;
+        let mut o = buffer_mut::<f32>(out, "out", &[self.worlds.num_carriers(), self.worlds.observation_size()])?;
+        slice_mut(&mut o).copy_from_slice(self.worlds.final_observation(world).expect("finished world"));
+        Ok((summary_dict(py, s)?, end.terminated, end.truncated))
+    }
+
+    /// The metrics so far of world `world`'s current episode.
+    fn summary<'py>(&self, py: Python<'py>, world: usize) -> PyResult<Bound<'py, PyDict>> {
+        let w = self
+            .worlds
+            .worlds()
+            .get(world)
+            .ok_or_else(|| PyValueError::new_err(format!("world {world} out of range")))?;
+        summary_dict(py, &w.summary())
+    }
+}
+
+// ---- sweeps and validation ----------------------------------------------------------
+
+/// Progress callback plumbing: call `progress(done, total)` with the GIL and check for
+/// Ctrl-C; any Python error stops the work and is re-raised afterwards.
+fn progress_hook<'a>(
+    progress: Option<&'a Py<PyAny>>,
+    error: &'a mut Option<PyErr>,
+) -> impl FnMut(usize, usize) -> ControlFlow<()> + 'a {
+    move |done, total| {
+        Python::attach(|py| {
+            let r = py.check_signals().and_then(|_| match progress {
+                Some(p) => p.call1(py, (done, total)).map(|_| ()),
+                None => Ok(()),
+            });
+            match r {
+                Ok(()) => ControlFlow::Continue(()),
+                Err(e) => {
+                    *error = Some(e);
+                    ControlFlow::Break(())
+                }
+            }
+        })
+    }
+}
+
+/// Run the sweep in `path` (see configs/paper_sweep.toml), writing rows to `out` as runs
+/// finish. Returns a dict: total, skipped, written, failures, interrupted.
+#[pyfunction]
+#[pyo3(signature = (path, out, jobs=2, resume=false, seeds=None, progress=None))]
+fn run_sweep<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    out: PathBuf,
+    jobs: usize,
+    resume: bool,
+    seeds: Option<u64>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut spec = sweep::SweepSpec::load(&path).map_err(to_py_err)?;
+    if let Some(n) = seeds {
+        if n == 0 {
+            return Err(PyValueError::new_err("seeds: expected at least 1"));
+        }
+        let start = spec.seeds.first().copied().unwrap_or(1);
+        spec.seeds = (start..start + n).collect();
+    }
+    let opts = sweep::SweepOptions { out, jobs, resume };
+    let mut py_error = None;
+    let report = {
+        let hook = progress_hook(progress.as_ref(), &mut py_error);
+        detached(py, move || sweep::run_sweep(&spec, &opts, hook))
+    }
+    .map_err(to_py_err)?;
+    if let Some(e) = py_error {
+        return Err(e);
+    }
+    let d = PyDict::new(py);
+    d.set_item("total", report.total)?;
+    d.set_item("skipped", report.skipped)?;
+    d.set_item("written", report.written)?;
+    d.set_item("failures", report.failures)?;
+    d.set_item("interrupted", report.interrupted)?;
+    Ok(d)
+}
+
+/// The columns of a sweep file's CSV.
+#[pyfunction]
+fn sweep_columns(path: PathBuf) -> PyResult<Vec<String>> {
+    sweep::SweepSpec::load(&path).map(|s| s.columns()).map_err(to_py_err)
+}
+
+/// Read a BehaviorSpace table: a dict of column arrays (our metric names).
+#[pyfunction]
+fn read_reference<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let runs = detached(py, || reference::read_behaviorspace(&path)).map_err(to_py_err)?;
+    let d = PyDict::new(py);
+    d.set_item("num_carriers", PyArray1::from_vec(py, runs.iter().map(|r| r.num_carriers as i64).collect()))?;
+    d.set_item("p_new_de", PyArray1::from_vec(py, runs.iter().map(|r| r.p_new_de).collect()))?;
+    d.set_item("hazard", PyArray1::from_vec(py, runs.iter().map(|r| r.hazard).collect()))?;
+    d.set_item("kappa", PyArray1::from_vec(py, runs.iter().map(|r| r.kappa).collect()))?;
+    d.set_item("seed", PyArray1::from_vec(py, runs.iter().map(|r| r.seed as i64).collect()))?;
+    for (m, name) in reference::COMPARED.iter().enumerate() {
+        d.set_item(*name, PyArray1::from_vec(py, runs.iter().map(|r| r.values[m]).collect()))?;
+    }
+    Ok(d)
+}
+
+/// Compare our runs with a reference table, setting by setting (Welch's t). Returns a
+/// list of dicts: num_carriers, p_new_de, hazard, kappa, and per metric
+/// `{metric: (ours_mean, reference_mean, t)}` under "metrics".
+#[pyfunction]
+#[pyo3(signature = (path, config=None, seeds=10, seed_start=1, jobs=2, progress=None))]
+fn validate<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    config: Option<&Bound<'py, PyAny>>,
+    seeds: u64,
+    seed_start: u64,
+    jobs: usize,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let cfg = config_of(config)?;
+    if seeds < 2 {
+        return Err(PyValueError::new_err("seeds: expected at least 2 (Welch's t needs a variance)"));
+    }
+    let runs = detached(py, || reference::read_behaviorspace(&path)).map_err(to_py_err)?;
+    let seed_list: Vec<u64> = (seed_start..seed_start + seeds).collect();
+    let mut py_error = None;
+    let cmp = {
+        let hook = progress_hook(progress.as_ref(), &mut py_error);
+        detached(py, move || reference::validate(&runs, &cfg, &seed_list, jobs, hook))
+    };
+    if let Some(e) = py_error {
+        return Err(e);
+    }
+    let cmp = cmp.map_err(to_py_err)?;
+    let out = PyList::empty(py);
+    for c in cmp {
+        let d = PyDict::new(py);
+        d.set_item("num_carriers", c.num_carriers)?;
+        d.set_item("p_new_de", c.p_new_de)?;
+        d.set_item("hazard", c.hazard)?;
+        d.set_item("kappa", c.kappa)?;
+        let m = PyDict::new(py);
+        for (i, name) in reference::COMPARED.iter().enumerate() {
+            m.set_item(*name, (c.ours_mean[i], c.reference_mean[i], c.t[i]))?;
+        }
+        d.set_item("metrics", m)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyConfig>()?;
+    m.add_class::<PySimulation>()?;
+    m.add_class::<PyWorld>()?;
+    m.add_class::<PyVecWorlds>()?;
+    m.add_function(wrap_pyfunction!(run_sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(read_reference, m)?)?;
+    m.add_function(wrap_pyfunction!(validate, m)?)?;
+    m.add("ConfigError", m.py().get_type::<ConfigError>())?;
+    m.add("SetupError", m.py().get_type::<SetupError>())?;
+    m.add("TableError", m.py().get_type::<TableError>())?;
+    m.add("PAPER_TOML", xsycon_core::config::PAPER_TOML)?;
+    m.add("METRICS", Summary::METRICS.to_vec())?;
+    m.add("STATE_CHANNELS", env::STATE_CHANNELS.to_vec())?;
+    m.add("NUM_ACTIONS", xsycon_core::Action::COUNT)?;
+    Ok(())
+}

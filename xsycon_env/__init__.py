@@ -1,0 +1,111 @@
+"""xsycon: the X-SYCON swarm-response model as a fast simulator and a PettingZoo env.
+
+Quick start::
+
+    import xsycon_env
+    cfg = xsycon_env.load_config(kappa=1.2)          # the paper's defaults, one key changed
+    print(xsycon_env.Simulation(cfg, seed=1).run())  # one run of the reference model
+    env = xsycon_env.parallel_env(cfg)                # PettingZoo ParallelEnv over the same model
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from xsycon_env._core import (
+    METRICS,
+    NUM_ACTIONS,
+    PAPER_TOML,
+    STATE_CHANNELS,
+    Config,
+    ConfigError,
+    SetupError,
+    Simulation,
+    TableError,
+    read_reference,
+    sweep_columns,
+    validate,
+)
+from xsycon_env._core import run_sweep as _run_sweep
+
+__all__ = [
+    "METRICS",
+    "NUM_ACTIONS",
+    "PAPER_TOML",
+    "STATE_CHANNELS",
+    "Config",
+    "ConfigError",
+    "SetupError",
+    "Simulation",
+    "TableError",
+    "VecEnv",
+    "env",
+    "load_config",
+    "parallel_env",
+    "raw_env",
+    "read_reference",
+    "run_sweep",
+    "sweep_columns",
+    "validate",
+]
+
+__version__ = "0.1.0"
+
+
+def load_config(path: str | os.PathLike[str] | None = None, **overrides: Any) -> Config:
+    """Load a config: the paper defaults, then the keys of ``path`` (a TOML file), then
+    ``overrides``. Nested env options are reached with dicts (``reward={"team": True}``).
+
+    Raises :class:`ConfigError` (a ``ValueError``) naming the key, the value and what is
+    allowed when a key is unknown, has the wrong type or is out of range.
+    """
+    return Config.load(Path(path) if path is not None else None, overrides or None)
+
+
+def run_sweep(
+    path: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    jobs: int = 2,
+    resume: bool = False,
+    seeds: int | None = None,
+    progress: bool | Any = False,
+) -> dict[str, Any]:
+    """Run the sweep described by ``path`` and write one CSV row per run to ``out`` as runs
+    finish. ``progress=True`` shows a progress bar; a callable gets ``(done, total)``.
+    Interrupting keeps every finished row; ``resume=True`` skips them next time."""
+    callback = progress
+    bar = None
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=None, unit="run", desc=f"sweep {Path(path).name}")
+
+        def callback(done: int, total: int) -> None:
+            if bar.total != total:
+                bar.total = total
+            bar.n = done
+            bar.refresh()
+
+    elif progress is False:
+        callback = None
+    try:
+        return _run_sweep(Path(path), Path(out), jobs=jobs, resume=resume, seeds=seeds, progress=callback)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def __getattr__(name: str) -> Any:
+    # The env classes import pettingzoo/gymnasium; load them on first use only.
+    if name in ("parallel_env", "env", "raw_env", "XSyconParallelEnv"):
+        from xsycon_env import xsycon_v0 as _env_module
+
+        return getattr(_env_module, name)
+    if name == "VecEnv":
+        from xsycon_env.vector import VecEnv
+
+        return VecEnv
+    raise AttributeError(f"module 'xsycon_env' has no attribute {name!r}")

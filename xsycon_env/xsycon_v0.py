@@ -1,0 +1,286 @@
+"""The X-SYCON swarm as a PettingZoo ParallelEnv (``xsycon_v0``)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import parallel_to_aec
+
+from xsycon_env import _core
+from xsycon_env.config import resolve_config
+
+ActionDict = dict[str, Any]
+
+
+def observation_bounds(config: _core.Config) -> tuple[np.ndarray, np.ndarray]:
+    """Per-feature (low, high) of a carrier's observation under ``config``."""
+    names = config.observation_names
+    low = np.zeros(len(names), dtype=np.float32)
+    high = np.full(len(names), np.inf, dtype=np.float32)
+    count_high = float(config.num_carriers) * (0.25 if config.observation["scale"] == "normalized" else 1.0)
+    for i, name in enumerate(names):
+        feature = name.split(".")[-1]
+        if feature in ("blocked", "crowded"):
+            high[i] = 1.0
+        elif feature == "carriers":
+            high[i] = count_high
+        elif feature.startswith("heading_"):
+            low[i], high[i] = -1.0, 1.0
+        elif feature == "demands_nearby":
+            high[i] = float(config.max_active_des)
+    return low, high
+
+
+class XSyconParallelEnv(ParallelEnv):
+    """Communication-free swarm response: carriers climb diffusing demand and hazard fields.
+
+    ## Description
+
+    The X-SYCON model (Baek & Martin, 2025) on a ``world_width`` x ``world_height`` torus
+    (33 x 33 by default). Demands (incidents) appear at random, emit a demand field
+    ``phi_de`` that diffuses and decays, and need ``required_time`` units of work from
+    carriers within ``service_radius``; blocked cells emit a hazard field ``phi_hz``.
+    Every carrier is an agent that sees only its own cell and its four von Neumann
+    neighbours. The rules are those of ``shared/SPEC.md``; the reference controller is
+    ``baselines.GreedyPolicy``.
+
+    ## Observation Space
+
+    ``Box(float32, (21,))`` per carrier (more with the optional features below). For each
+    cell ``k`` of [here, north, east, south, west], four values at ``4k .. 4k+3``:
+
+    | index  | meaning                                             | range (raw)      |
+    |--------|-----------------------------------------------------|------------------|
+    | 4k + 0 | phi_de of the cell                                  | [0, inf)         |
+    | 4k + 1 | phi_hz of the cell                                  | [0, inf)         |
+    | 4k + 2 | blocked (1) or free (0)                             | {0, 1}           |
+    | 4k + 3 | number of other carriers on the cell                | [0, C]           |
+    | 20     | crowded: another carrier within separation_radius   | {0, 1}           |
+    | 21, 22 | sin, cos of heading (``observation.heading``)       | [-1, 1]          |
+    | last   | demands within service_radius (``observation.demands_nearby``) | [0, max_active_des] |
+
+    Raw values by default, so the greedy rule applies to them literally. With
+    ``observation.scale = "normalized"``, phi_de is divided by
+    ``s0 + alpha u_max + beacon_bonus``, phi_hz by ``hz_source`` and counts by 4.
+    ``observation.field_noise`` adds Gaussian sensor noise to the sensed fields (clipped
+    at 0), from a stream of its own so it never changes the dynamics.
+
+    ## Action Space
+
+    ``Discrete(7)`` per carrier:
+
+    | action | meaning                                                                 |
+    |--------|-------------------------------------------------------------------------|
+    | 0      | stay                                                                    |
+    | 1-4    | north / east / south / west: face the centre of that neighbour and advance 1 unit if the patch ahead is not blocked (SPEC 7.4) |
+    | 5      | sidestep: turn +-sidestep_deg at random, advance if free (SPEC 7.2)     |
+    | 6      | wander: turn one of -90/-45/45/90 at random, advance if free (SPEC 7.5) |
+
+    All carriers decide from the observations taken before this tick's moves; the moves
+    are then carried out one carrier at a time in a fresh random order.
+
+    ## Rewards
+
+    Per carrier and tick (weights in the ``[reward]`` config table, defaults in brackets):
+    ``work`` [0.1] x the service work it did, + ``completion`` [10] x its share of each
+    demand completed (split over the carriers serving it), - ``miss`` [20] x missed
+    demands / C (a miss is everyone's fault), - ``energy`` [0.01] per unit move. The
+    work term is a dense signal toward demands; the completion and miss terms carry the
+    paper's objectives (misses and time in system); the energy term is small so it
+    only breaks ties against pointless moves. ``reward.team = true`` gives every
+    carrier the team's sum.
+
+    ## Starting State
+
+    SPEC section 3: ``round(initial_hazard_share * hazard * N)`` random blocked patches,
+    ``initial_des`` demands, carriers at random free points at least 1.0 apart with
+    random headings; then the first tick's urgency, field and environment updates.
+
+    ## Episode End
+
+    Termination (all agents): ``served + missed >= de_quota``. Truncation (all agents):
+    ``ticks >= max_ticks``. After either, ``agents`` is empty and every agent's info
+    holds ``"metrics"``: the episode's SPEC metrics (miss_rate, mean_latency, ...).
+
+    ## Arguments
+
+    ``parallel_env(config=None, render_mode=None, **overrides)``: ``config`` is a
+    :class:`xsycon_env.Config`, a path to a TOML config, or None (the paper defaults);
+    ``overrides`` change single keys (``kappa=1.2``, ``reward={"team": True}``).
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {
+        "name": "xsycon_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 10,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        config: _core.Config | str | os.PathLike[str] | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.config = resolve_config(config, overrides)
+        self.render_mode = render_mode
+        n = int(self.config.num_carriers)
+        self.possible_agents = [f"carrier_{i}" for i in range(n)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._world = _core.World(self.config, 0)
+        self._obs = np.zeros((n, self.config.observation_size), dtype=np.float32)
+        self._rewards = np.zeros(n, dtype=np.float32)
+        self._actions = np.zeros(n, dtype=np.int64)
+        self._seeded = False
+        low, high = observation_bounds(self.config)
+        self._observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._action_space = spaces.Discrete(_core.NUM_ACTIONS)
+        shape = (len(_core.STATE_CHANNELS), int(self.config.world_height), int(self.config.world_width))
+        self.state_space = spaces.Box(0.0, np.inf, shape=shape, dtype=np.float32)
+        self._state = np.zeros(shape, dtype=np.float32)
+        self._viewer: Any = None
+
+    # Spaces: one object each, returned for every agent.
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._observation_space
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        self._check_agent(agent)
+        return self._action_space
+
+    def _check_agent(self, agent: str) -> None:
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; agents are carrier_0 .. carrier_{len(self._index) - 1}")
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        if seed is None and not self._seeded:
+            seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+        if seed is not None:
+            if not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
+            self._seeded = True
+            self._world.reset(self._obs, int(seed))
+        else:
+            self._world.reset(self._obs)
+        self.agents = self.possible_agents[:]
+        obs = self._obs.copy()
+        observations = {a: obs[i] for i, a in enumerate(self.agents)}
+        infos: dict[str, dict[str, Any]] = {a: {} for a in self.agents}
+        if self.render_mode == "human":
+            self.render()
+        return observations, infos
+
+    def _action_array(self, actions: ActionDict) -> np.ndarray:
+        if not self.agents:
+            raise RuntimeError("step() called on an env whose episode has ended (or that was never reset); call reset()")
+        if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
+            missing = [a for a in self.agents if a not in actions]
+            unknown = [a for a in actions if a not in self._index]
+            parts = []
+            if missing:
+                parts.append(f"missing actions for {missing[:5]}{' ...' if len(missing) > 5 else ''}")
+            if unknown:
+                parts.append(f"unknown agents {unknown[:5]}")
+            raise KeyError("actions: " + "; ".join(parts) + f"; expected one action for each of {len(self.agents)} agents")
+        out = self._actions
+        for a, v in actions.items():
+            if isinstance(v, np.ndarray) and v.shape == ():
+                v = v.item()
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+                raise TypeError(f"actions[{a!r}]: expected an int in 0..{_core.NUM_ACTIONS - 1}, got {v!r}")
+            if not 0 <= v < _core.NUM_ACTIONS:
+                raise ValueError(f"actions[{a!r}]: expected an int in 0..{_core.NUM_ACTIONS - 1}, got {v}")
+            out[self._index[a]] = v
+        return out
+
+    def step(self, actions: ActionDict) -> tuple[dict, dict, dict, dict, dict]:
+        acts = self._action_array(actions)
+        terminated, truncated = self._world.step(acts, self._obs, self._rewards)
+        agents = self.agents
+        obs = self._obs.copy()
+        observations = {a: obs[i] for i, a in enumerate(agents)}
+        rewards = dict(zip(agents, self._rewards.tolist()))
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
+        if terminated or truncated:
+            metrics = self._world.summary()
+            infos = {a: {"metrics": metrics} for a in agents}
+            self.agents = []
+        else:
+            infos = {a: {} for a in agents}
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        """Global view: channels phi_de, phi_hz, blocked, carriers, demand_remaining,
+        demand_beacon, each (world_height, world_width), row 0 = min_pycor."""
+        self._world.state(self._state)
+        return self._state.copy()
+
+    @property
+    def world(self) -> _core.World:
+        """The underlying world (read-only views of fields, carriers and demands)."""
+        return self._world
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from xsycon_env import render
+
+        frame = render.frame(self._world)
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._viewer is None:
+            self._viewer = render.Window(frame.shape, fps=self.metadata["render_fps"])
+        self._viewer.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    # Pickling (SuperSuit, multiprocessing): the config and render mode travel; the
+    # unpickled env starts unreset, like a freshly constructed one.
+    def __getstate__(self) -> dict[str, Any]:
+        return {"config": self.config.to_toml(), "render_mode": self.render_mode}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(_core.Config.from_toml(state["config"]), state["render_mode"])
+
+
+def parallel_env(
+    config: _core.Config | str | os.PathLike[str] | None = None, render_mode: str | None = None, **overrides: Any
+) -> XSyconParallelEnv:
+    """The PettingZoo ParallelEnv ``xsycon_v0``."""
+    return XSyconParallelEnv(config, render_mode=render_mode, **overrides)
+
+
+def raw_env(
+    config: _core.Config | str | os.PathLike[str] | None = None, render_mode: str | None = None, **overrides: Any
+):
+    """The AEC version (``parallel_to_aec`` of the ParallelEnv), unwrapped."""
+    return parallel_to_aec(parallel_env(config, render_mode=render_mode, **overrides))
+
+
+def env(config: _core.Config | str | os.PathLike[str] | None = None, render_mode: str | None = None, **overrides: Any):
+    """The AEC version of ``xsycon_v0``, as PettingZoo's ``env()`` constructors give it."""
+    return raw_env(config, render_mode=render_mode, **overrides)
