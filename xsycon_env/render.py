@@ -12,8 +12,8 @@ import numpy as np
 CELL_PX = 12
 BLOCKED_RGB = (70, 70, 78)
 CARRIER_RGB = (80, 220, 255)
-DEMAND_NEW_RGB = (255, 40, 40)      # no carrier has touched it yet
-DEMAND_BEACON_RGB = (255, 220, 0)   # first contact made: beacon on
+DEMAND_NEW_RGB = (255, 40, 40)  # no carrier has touched it yet
+DEMAND_BEACON_RGB = (255, 220, 0)  # first contact made: beacon on
 
 
 def _heat(phi: np.ndarray) -> np.ndarray:
@@ -118,7 +118,9 @@ def write_animation(frames: list[np.ndarray], path: str | os.PathLike[str], fps:
         from matplotlib import animation
 
         if not animation.writers.is_available("ffmpeg"):
-            raise RuntimeError("writing .mp4 needs the ffmpeg program on PATH (apt-get install ffmpeg); or write a .gif")
+            raise RuntimeError(
+                "writing .mp4 needs the ffmpeg program on PATH (apt-get install ffmpeg); or write a .gif"
+            )
         h, w = frames[0].shape[:2]
         fig = plt.figure(figsize=(w / 100, h / 100), dpi=100)
         ax = fig.add_axes((0, 0, 1, 1))
@@ -133,3 +135,36 @@ def write_animation(frames: list[np.ndarray], path: str | os.PathLike[str], fps:
     else:
         raise ValueError(f"animation path {path}: expected a .gif or .mp4 file")
     return path
+
+
+def render_episode(
+    config: Any,
+    policy: str,
+    out: str | os.PathLike[str],
+    *,
+    seed: int = 1,
+    max_frames: int = 300,
+    every: int = 2,
+    fps: int = 15,
+) -> Path:
+    """Run one episode of ``xsycon_v0`` with the ``greedy`` or ``random`` policy and write
+    every ``every``-th tick (``max_frames`` frames at most) as an animation."""
+    from tqdm.auto import tqdm
+
+    from baselines import make_policy
+    from xsycon_env.xsycon_v0 import parallel_env
+
+    env = parallel_env(config, render_mode="rgb_array")
+    pol = make_policy(policy, env.config, seed=seed)
+    obs, _ = env.reset(seed=seed)
+    frames = [env.render()]
+    tick = 0
+    with tqdm(total=max_frames, unit="frame", desc=f"render {policy}") as bar:
+        while env.agents and len(frames) < max_frames:
+            obs, _, _, _, _ = env.step(pol.act_dict(obs))
+            tick += 1
+            if tick % every == 0:
+                frames.append(env.render())
+                bar.update(1)
+    env.close()
+    return write_animation(frames, out, fps=fps)

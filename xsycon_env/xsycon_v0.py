@@ -76,7 +76,7 @@ class XSyconParallelEnv(ParallelEnv):
     | action | meaning                                                                 |
     |--------|-------------------------------------------------------------------------|
     | 0      | stay                                                                    |
-    | 1-4    | north / east / south / west: face the centre of that neighbour and advance 1 unit if the patch ahead is not blocked (SPEC 7.4) |
+    | 1-4    | north / east / south / west: face that neighbour's centre, advance 1 unit if free (SPEC 7.4) |
     | 5      | sidestep: turn +-sidestep_deg at random, advance if free (SPEC 7.2)     |
     | 6      | wander: turn one of -90/-45/45/90 at random, advance if free (SPEC 7.5) |
 
@@ -131,7 +131,9 @@ class XSyconParallelEnv(ParallelEnv):
         **overrides: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
         self.config = resolve_config(config, overrides)
         self.render_mode = render_mode
         n = int(self.config.num_carriers)
@@ -186,7 +188,9 @@ class XSyconParallelEnv(ParallelEnv):
 
     def _action_array(self, actions: ActionDict) -> np.ndarray:
         if not self.agents:
-            raise RuntimeError("step() called on an env whose episode has ended (or that was never reset); call reset()")
+            raise RuntimeError(
+                "step() called on an env whose episode has ended (or that was never reset); call reset()"
+            )
         if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
             missing = [a for a in self.agents if a not in actions]
             unknown = [a for a in actions if a not in self._index]
@@ -195,7 +199,9 @@ class XSyconParallelEnv(ParallelEnv):
                 parts.append(f"missing actions for {missing[:5]}{' ...' if len(missing) > 5 else ''}")
             if unknown:
                 parts.append(f"unknown agents {unknown[:5]}")
-            raise KeyError("actions: " + "; ".join(parts) + f"; expected one action for each of {len(self.agents)} agents")
+            raise KeyError(
+                "actions: " + "; ".join(parts) + f"; expected one action for each of {len(self.agents)} agents"
+            )
         out = self._actions
         for a, v in actions.items():
             if isinstance(v, np.ndarray) and v.shape == ():
@@ -268,19 +274,27 @@ class XSyconParallelEnv(ParallelEnv):
 
 
 def parallel_env(
-    config: _core.Config | str | os.PathLike[str] | None = None, render_mode: str | None = None, **overrides: Any
+    config: _core.Config | str | os.PathLike[str] | None = None,
+    render_mode: str | None = None,
+    **overrides: Any,
 ) -> XSyconParallelEnv:
     """The PettingZoo ParallelEnv ``xsycon_v0``."""
     return XSyconParallelEnv(config, render_mode=render_mode, **overrides)
 
 
 def raw_env(
-    config: _core.Config | str | os.PathLike[str] | None = None, render_mode: str | None = None, **overrides: Any
+    config: _core.Config | str | os.PathLike[str] | None = None,
+    render_mode: str | None = None,
+    **overrides: Any,
 ):
     """The AEC version (``parallel_to_aec`` of the ParallelEnv), unwrapped."""
     return parallel_to_aec(parallel_env(config, render_mode=render_mode, **overrides))
 
 
-def env(config: _core.Config | str | os.PathLike[str] | None = None, render_mode: str | None = None, **overrides: Any):
+def env(
+    config: _core.Config | str | os.PathLike[str] | None = None,
+    render_mode: str | None = None,
+    **overrides: Any,
+):
     """The AEC version of ``xsycon_v0``, as PettingZoo's ``env()`` constructors give it."""
     return raw_env(config, render_mode=render_mode, **overrides)

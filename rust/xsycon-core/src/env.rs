@@ -227,9 +227,9 @@ impl EnvWorld {
             row[20] = sim.crowded(i) as u8 as f32;
             let mut j = 21;
             if heading {
-                let (s, co) = sim.carriers()[i].heading.to_radians().sin_cos();
-                row[j] = s as f32;
-                row[j + 1] = co as f32;
+                let c = &sim.carriers()[i];
+                row[j] = c.hx as f32;
+                row[j + 1] = c.hy as f32;
                 j += 2;
             }
             if nearby {

@@ -1,11 +1,38 @@
 //! Field update kernels (SPEC 4): decay, leak, reseed and conservative diffusion on
-//! the torus. Written as row passes over contiguous slices so they vectorise.
+//! the torus. Each field takes two passes over memory: a row pass that applies the
+//! pointwise update (decay, leak, source, cap) and forms horizontal neighbour sums, and
+//! a column pass that finishes the stencil (and, for phi_de, the statistics' sums).
+//! Both are plain loops over contiguous rows, so they vectorise.
 
 use crate::config::Diffusion;
+
+/// phi_de's pointwise decay (SPEC 4.1-4.2): `v = max(0, v (1 - decay) - leak)`.
+pub fn decay_demand(v: &mut [f64], keep: f64, leak: f64) {
+    if leak > 0.0 {
+        for x in v {
+            let y = *x * keep - leak;
+            // A comparison, not f64::max, so it compiles to one maxpd.
+            *x = if y > 0.0 { y } else { 0.0 };
+        }
+    } else {
+        for x in v {
+            *x *= keep;
+        }
+    }
+}
+
+/// phi_hz's pointwise decay and reseed (SPEC 4.1, 4.3): `v = v (1 - decay)`, then
+/// `v = hz_source` on blocked patches.
+pub fn decay_hazard(v: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64) {
+    for (x, &b) in v.iter_mut().zip(blocked) {
+        *x = if b { hz_source } else { *x * keep };
+    }
+}
 
 /// Scratch buffers reused across ticks so the field update allocates nothing.
 #[derive(Debug, Clone)]
 pub struct DiffusionScratch {
+    /// Horizontal neighbour sums of the updated field.
     rows: Vec<f64>,
 }
 
@@ -15,29 +42,43 @@ impl DiffusionScratch {
     }
 }
 
-/// Diffuse `v` (row-major, `width` columns) in place with share `d`, and return the
-/// sum and the sum of squares of the result (for the per-tick statistics).
+/// Diffuse field `v` (row-major, `width` columns) in place with share `d` (SPEC 4.5).
 ///
-/// moore8: each patch keeps (1 - d) v and gives d v / 8 to each of its 8 neighbours,
-/// i.e. new = (1 - d) v + d/8 (box3x3(v) - v); the 3x3 box sum is separable, so it is
-/// done as a horizontal then a vertical 3-sum. vonneumann4: new = (1 - d) v + d/4 (N+E+S+W).
-pub fn diffuse(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch) -> (f64, f64) {
+/// moore8: each patch keeps (1 - d) a and gives d a / 8 to each of its 8 neighbours,
+/// i.e. new = (1 - d) a + d/8 (box3x3(a) - a), with the 3x3 box sum done as a
+/// horizontal then a vertical 3-sum. vonneumann4: new = (1 - d) a + d/4 (N + E + S + W).
+/// Each step is one flat pass: with 33-wide rows, fusing decay, reseed and statistics
+/// into per-row loops measured slower (more loop overhead than memory traffic saved).
+pub fn diffuse(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch) {
     let height = v.len() / width;
     let rows = &mut scratch.rows;
     match kind {
         Diffusion::Moore8 => {
-            // rows[i] = v[x-1] + v[x] + v[x+1] (wrapping in x)
             row_sums(v, rows, width, true);
-            let keep = 1.0 - d - d / 8.0;
-            let share = d / 8.0;
-            combine_columns(v, rows, width, height, |c, up, mid, down| keep * c + share * (up + mid + down))
+            let (keep, share) = (1.0 - d - d / 8.0, d / 8.0);
+            for y in 0..height {
+                let up = &rows[((y + height - 1) % height) * width..][..width];
+                let mid = &rows[y * width..][..width];
+                let down = &rows[((y + 1) % height) * width..][..width];
+                let cur = &mut v[y * width..][..width];
+                for x in 0..width {
+                    cur[x] = keep * cur[x] + share * (up[x] + mid[x] + down[x]);
+                }
+            }
         }
         Diffusion::Vonneumann4 => {
-            // rows[i] = v[x-1] + v[x+1]; the vertical pass adds v[y-1] + v[y+1].
+            // rows = v[x-1] + v[x+1]; then add v[y-1] + v[y+1] before v is overwritten.
             row_sums(v, rows, width, false);
-            let keep = 1.0 - d;
-            let share = d / 4.0;
-            combine_vn(v, rows, width, height, keep, share)
+            for y in 0..height {
+                let (up, down) = (((y + height - 1) % height) * width, ((y + 1) % height) * width);
+                for x in 0..width {
+                    rows[y * width + x] += v[up + x] + v[down + x];
+                }
+            }
+            let (keep, share) = (1.0 - d, d / 4.0);
+            for (c, p) in v.iter_mut().zip(rows.iter()) {
+                *c = keep * *c + share * *p;
+            }
         }
     }
 }
@@ -53,46 +94,22 @@ fn row_sums(v: &[f64], out: &mut [f64], width: usize, include_centre: bool) {
     }
 }
 
-/// new[y] = f(v[y], rows[y-1], rows[y], rows[y+1]), wrapping in y, written into `v`.
-/// Only `v[y]` itself is read from `v`, so writing it in place is safe.
-fn combine_columns(
-    v: &mut [f64],
-    rows: &[f64],
-    width: usize,
-    height: usize,
-    f: impl Fn(f64, f64, f64, f64) -> f64,
-) -> (f64, f64) {
-    let (mut sum, mut sumsq) = (0.0, 0.0);
-    for y in 0..height {
-        let up = &rows[((y + height - 1) % height) * width..][..width];
-        let mid = &rows[y * width..][..width];
-        let down = &rows[((y + 1) % height) * width..][..width];
-        let cur = &mut v[y * width..][..width];
-        for x in 0..width {
-            let n = f(cur[x], up[x], mid[x], down[x]);
-            cur[x] = n;
-            sum += n;
-            sumsq += n * n;
+/// Sum and sum of squares of `v`, with independent partial sums so the loop vectorises.
+pub fn sum_and_sumsq(v: &[f64]) -> (f64, f64) {
+    const LANES: usize = 8;
+    let (mut s, mut q) = ([0.0f64; LANES], [0.0f64; LANES]);
+    let chunks = v.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..LANES {
+            s[k] += c[k];
+            q[k] += c[k] * c[k];
         }
     }
-    (sum, sumsq)
-}
-
-fn combine_vn(v: &mut [f64], pairs: &mut [f64], width: usize, height: usize, keep: f64, share: f64) -> (f64, f64) {
-    // The vertical neighbours are old values of v, which this pass overwrites; so first
-    // fold them into `pairs` (pairs[y] += v[y-1] + v[y+1]) and only then write v.
-    for y in 0..height {
-        let (up, down) = (((y + height - 1) % height) * width, ((y + 1) % height) * width);
-        for x in 0..width {
-            pairs[y * width + x] += v[up + x] + v[down + x];
-        }
-    }
-    let (mut sum, mut sumsq) = (0.0, 0.0);
-    for (c, p) in v.iter_mut().zip(pairs.iter()) {
-        let n = keep * *c + share * *p;
-        *c = n;
-        sum += n;
-        sumsq += n * n;
+    let (mut sum, mut sumsq): (f64, f64) = (s.iter().sum(), q.iter().sum());
+    for &x in rest {
+        sum += x;
+        sumsq += x * x;
     }
     (sum, sumsq)
 }
@@ -112,10 +129,10 @@ mod tests {
             Diffusion::Vonneumann4 => vec![(0, 1), (1, 0), (0, -1), (-1, 0)],
         };
         let k = offsets.len() as f64;
-        for i in 0..v.len() {
+        for (i, &vi) in v.iter().enumerate() {
             let (px, py) = t.coords(i);
             for &(dx, dy) in &offsets {
-                out[t.index(px + dx, py + dy)] += d * v[i] / k;
+                out[t.index(px + dx, py + dy)] += d * vi / k;
             }
         }
         out
@@ -126,7 +143,7 @@ mod tests {
     }
 
     #[test]
-    fn matches_give_away_rule_and_conserves_mass() {
+    fn diffusion_matches_give_away_rule_and_conserves_mass() {
         for &(w, h) in &[(33usize, 33usize), (5, 3), (4, 6)] {
             let t = Torus::new(w, h);
             for kind in [Diffusion::Moore8, Diffusion::Vonneumann4] {
@@ -134,7 +151,8 @@ mod tests {
                 let expect = reference(&v0, &t, 0.2, kind);
                 let mut v = v0.clone();
                 let mut s = DiffusionScratch::new(w * h);
-                let (sum, sumsq) = diffuse(&mut v, w, 0.2, kind, &mut s);
+                diffuse(&mut v, w, 0.2, kind, &mut s);
+                let (sum, sumsq) = sum_and_sumsq(&v);
                 for (a, b) in v.iter().zip(&expect) {
                     assert!((a - b).abs() < 1e-12, "{kind:?} {w}x{h}: {a} vs {b}");
                 }
@@ -149,9 +167,9 @@ mod tests {
     #[test]
     fn point_source_spreads_by_the_stencil() {
         let t = Torus::new(9, 9);
+        let mut s = DiffusionScratch::new(81);
         let mut v = vec![0.0; 81];
         v[t.index(0, 0)] = 8.0;
-        let mut s = DiffusionScratch::new(81);
         diffuse(&mut v, 9, 0.5, Diffusion::Moore8, &mut s);
         assert!((v[t.index(0, 0)] - 4.0).abs() < 1e-12);
         assert!((v[t.index(1, 1)] - 0.5).abs() < 1e-12);
@@ -161,5 +179,20 @@ mod tests {
         diffuse(&mut v, 9, 0.5, Diffusion::Vonneumann4, &mut s);
         assert!((v[t.index(0, 1)] - 1.0).abs() < 1e-12);
         assert_eq!(v[t.index(1, 1)], 0.0);
+    }
+
+    #[test]
+    fn decay_leak_floor_and_hazard_reseed() {
+        let mut v = [1.0, 0.005, 0.0];
+        decay_demand(&mut v, 0.98, 0.01);
+        assert!((v[0] - 0.97).abs() < 1e-15);
+        assert_eq!(&v[1..], &[0.0, 0.0], "the leak floors at zero");
+        let mut v = [1.0, 2.0];
+        decay_demand(&mut v, 0.5, 0.0);
+        assert_eq!(v, [0.5, 1.0]);
+        let mut h = [2.0, 2.0];
+        decay_hazard(&mut h, 0.99, &[false, true], 12.0);
+        assert!((h[0] - 1.98).abs() < 1e-15);
+        assert_eq!(h[1], 12.0);
     }
 }

@@ -8,8 +8,8 @@
 
 use crate::config::{Config, RunEnd};
 use crate::error::{Error, Result};
-use crate::fields::{diffuse, DiffusionScratch};
-use crate::torus::Torus;
+use crate::fields::{decay_demand, decay_hazard, diffuse, sum_and_sumsq, DiffusionScratch};
+use crate::torus::{floor_i32, Torus};
 use rand::seq::{index, SliceRandom};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
@@ -51,14 +51,56 @@ impl Action {
     }
 }
 
-/// A carrier: continuous position, heading in degrees (0 = north, clockwise), energy.
+/// A carrier: continuous position, heading, energy.
+///
+/// The heading is kept as the unit vector (sin h, cos h) of the NetLogo heading h
+/// (0 = north, clockwise): a move is then `x += sin h, y += cos h` with no trigonometry,
+/// facing a patch sets it to the normalised displacement, and turns by the fixed angles
+/// of SPEC 7 are rotations by precomputed sines and cosines. [`Carrier::heading`] gives
+/// the angle in degrees.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Carrier {
     pub x: f64,
     pub y: f64,
-    pub heading: f64,
+    /// sin(heading): the x step of a unit move.
+    pub hx: f64,
+    /// cos(heading): the y step of a unit move.
+    pub hy: f64,
     /// Unit moves made so far.
     pub energy: u64,
+}
+
+impl Carrier {
+    /// Heading in degrees, in [0, 360).
+    pub fn heading(&self) -> f64 {
+        let h = self.hx.atan2(self.hy).to_degrees();
+        if h < 0.0 {
+            h + 360.0
+        } else if h >= 360.0 {
+            h - 360.0
+        } else {
+            h
+        }
+    }
+}
+
+/// A turn by a fixed angle, as the sine and cosine that rotate a heading vector.
+#[derive(Debug, Clone, Copy)]
+struct Turn {
+    sin: f64,
+    cos: f64,
+}
+
+impl Turn {
+    fn degrees(d: f64) -> Turn {
+        let (sin, cos) = d.to_radians().sin_cos();
+        Turn { sin, cos }
+    }
+    /// Rotate (sin h, cos h) to (sin(h + d), cos(h + d)): clockwise by d degrees.
+    #[inline]
+    fn apply(self, hx: f64, hy: f64) -> (f64, f64) {
+        (hx * self.cos + hy * self.sin, hy * self.cos - hx * self.sin)
+    }
 }
 
 /// An active demand (SPEC 5.1).
@@ -219,8 +261,18 @@ pub struct Simulation {
     de_sums: (f64, f64),
     scratch: DiffusionScratch,
     order: Vec<u32>,
+    demand_order: Vec<u32>,
     nearby: Vec<u32>,
+    turns: Turns,
     ended: Option<EndReason>,
+}
+
+/// The fixed turns of SPEC 7, precomputed.
+#[derive(Debug, Clone, Copy)]
+struct Turns {
+    sidestep_right: Turn,
+    sidestep_left: Turn,
+    wander: [Turn; 4],
 }
 
 impl Simulation {
@@ -274,7 +326,13 @@ impl Simulation {
             de_sums: (0.0, 0.0),
             scratch: DiffusionScratch::new(n),
             order: (0..c as u32).collect(),
+            demand_order: Vec::new(),
             nearby: Vec::new(),
+            turns: Turns {
+                sidestep_right: Turn::degrees(cfg.sidestep_deg),
+                sidestep_left: Turn::degrees(-cfg.sidestep_deg),
+                wander: [-90.0, -45.0, 45.0, 90.0].map(Turn::degrees),
+            },
             ended: None,
             cfg,
         };
@@ -306,7 +364,7 @@ impl Simulation {
         let (lo_x, lo_y) = (self.torus.min_pxcor as f64 - 0.5, self.torus.min_pycor as f64 - 0.5);
         const MAX_ATTEMPTS: u32 = 1_000_000;
         for k in 0..c {
-            let heading = self.rng.random_range(0..360u32) as f64;
+            let (hx, hy) = (self.rng.random_range(0..360u32) as f64).to_radians().sin_cos();
             let unplaced_at_origin = self.cfg.carriers_start_at_origin && k + 1 < c;
             let mut attempts = 0;
             let (x, y) = loop {
@@ -329,7 +387,7 @@ impl Simulation {
                 }
                 break (x, y);
             };
-            self.carriers.push(Carrier { x, y, heading, energy: 0 });
+            self.carriers.push(Carrier { x, y, hx, hy, energy: 0 });
             self.link(k, self.torus.patch_of(x, y));
         }
         Ok(())
@@ -364,11 +422,32 @@ impl Simulation {
     /// Visit carriers within `radius` (distance <=) of (x, y) until `f` returns true.
     /// Returns whether some visit returned true.
     fn visit_within(&self, x: f64, y: f64, radius: f64, mut f: impl FnMut(u32) -> bool) -> bool {
+        let r2 = radius * radius;
         let mut check = |j: u32| {
             let c = &self.carriers[j as usize];
-            self.torus.distance(x, y, c.x, c.y) <= radius && f(j)
+            self.torus.distance_sq(x, y, c.x, c.y) <= r2 && f(j)
         };
         match self.torus.patch_box(x, y, radius) {
+            // The common case (separation checks): the box lies within the 3 x 3 block
+            // around the point's patch, whose indices are precomputed.
+            Some((lo_x, hi_x, lo_y, hi_y))
+                if hi_x - lo_x <= 2 && hi_y - lo_y <= 2 && self.torus.width >= 3 && self.torus.height >= 3 =>
+            {
+                let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
+                let block = &self.torus.block9[self.torus.index(px, py)];
+                for dy in (lo_y - py)..=(hi_y - py) {
+                    for dx in (lo_x - px)..=(hi_x - px) {
+                        let mut j = self.patch_head[block[((dy + 1) * 3 + dx + 1) as usize] as usize];
+                        while j != NONE {
+                            if check(j) {
+                                return true;
+                            }
+                            j = self.next_on_patch[j as usize];
+                        }
+                    }
+                }
+                false
+            }
             Some((lo_x, hi_x, lo_y, hi_y)) => {
                 for py in lo_y..=hi_y {
                     for px in lo_x..=hi_x {
@@ -443,22 +522,8 @@ impl Simulation {
 
     fn update_fields(&mut self) {
         let cfg = &self.cfg;
-        let keep_de = 1.0 - cfg.decay_de;
-        let leak = cfg.leak_de;
-        if leak > 0.0 {
-            for v in &mut self.phi_de {
-                *v = (*v * keep_de - leak).max(0.0);
-            }
-        } else {
-            for v in &mut self.phi_de {
-                *v *= keep_de;
-            }
-        }
-        let keep_hz = 1.0 - cfg.decay_hz;
-        let source = cfg.hz_source;
-        for (v, &b) in self.phi_hz.iter_mut().zip(&self.blocked) {
-            *v = if b { source } else { *v * keep_hz };
-        }
+        decay_demand(&mut self.phi_de, 1.0 - cfg.decay_de, cfg.leak_de);
+        decay_hazard(&mut self.phi_hz, 1.0 - cfg.decay_hz, &self.blocked, cfg.hz_source);
         for d in &self.demands {
             let p = d.patch as usize;
             let bonus = if d.beacon { cfg.beacon_bonus } else { 0.0 };
@@ -468,8 +533,10 @@ impl Simulation {
             }
         }
         let w = self.torus.width;
-        self.de_sums = diffuse(&mut self.phi_de, w, cfg.diff_de, cfg.diffusion, &mut self.scratch);
+        diffuse(&mut self.phi_de, w, cfg.diff_de, cfg.diffusion, &mut self.scratch);
         diffuse(&mut self.phi_hz, w, cfg.diff_hz, cfg.diffusion, &mut self.scratch);
+        // phi_de does not change again before this tick's statistics are sampled.
+        self.de_sums = sum_and_sumsq(&self.phi_de);
     }
 
     // ---- environment (SPEC 6.3) -------------------------------------------------
@@ -513,7 +580,7 @@ impl Simulation {
     /// Advance carrier `i` one unit along its heading if the patch ahead is not blocked.
     fn advance_if_free(&mut self, i: usize) {
         let c = self.carriers[i];
-        let (nx, ny) = self.torus.ahead(c.x, c.y, c.heading, 1.0);
+        let (nx, ny) = self.torus.wrap_point(c.x + c.hx, c.y + c.hy);
         let p = self.torus.patch_of(nx, ny);
         if self.blocked[p] {
             return;
@@ -529,21 +596,20 @@ impl Simulation {
         }
     }
 
-    fn turn(&mut self, i: usize, degrees: f64) {
-        let h = &mut self.carriers[i].heading;
-        *h = (*h + degrees).rem_euclid(360.0);
+    fn turn(&mut self, i: usize, t: Turn) {
+        let c = &mut self.carriers[i];
+        (c.hx, c.hy) = t.apply(c.hx, c.hy);
     }
 
     fn sidestep(&mut self, i: usize) {
-        let s = self.cfg.sidestep_deg;
-        let turn = if self.rng.random::<bool>() { s } else { -s };
+        let turn = if self.rng.random::<bool>() { self.turns.sidestep_right } else { self.turns.sidestep_left };
         self.turn(i, turn);
         self.advance_if_free(i);
     }
 
+    /// Turn one of -90, -45, 45, 90 degrees at random and advance if free (SPEC 7.5).
     fn wander_move(&mut self, i: usize) {
-        const TURNS: [f64; 4] = [-90.0, -45.0, 45.0, 90.0];
-        let t = TURNS[self.rng.random_range(0..4)];
+        let t = self.turns.wander[self.rng.random_range(0..4)];
         self.turn(i, t);
         self.advance_if_free(i);
     }
@@ -551,9 +617,13 @@ impl Simulation {
     /// Face the centre of `patch` and advance one unit if the patch ahead is free (SPEC 7.4).
     fn move_toward(&mut self, i: usize, patch: usize) {
         let (px, py) = self.torus.coords(patch);
-        let c = self.carriers[i];
-        if let Some(h) = self.torus.heading_towards(c.x, c.y, px as f64, py as f64) {
-            self.carriers[i].heading = h;
+        let c = &mut self.carriers[i];
+        let (dx, dy) = self.torus.displacement(c.x, c.y, px as f64, py as f64);
+        let d2 = dx * dx + dy * dy;
+        // At the centre itself NetLogo's `face` leaves the heading unchanged.
+        if d2 > 0.0 {
+            let inv = 1.0 / d2.sqrt();
+            (c.hx, c.hy) = (dx * inv, dy * inv);
         }
         self.advance_if_free(i);
     }
@@ -635,11 +705,13 @@ impl Simulation {
     // ---- service (SPEC 8) ------------------------------------------------------------
 
     fn service(&mut self) {
-        let mut order: Vec<u32> = (0..self.demands.len() as u32).collect();
+        let mut order = std::mem::take(&mut self.demand_order);
+        order.clear();
+        order.extend(0..self.demands.len() as u32);
         order.shuffle(&mut self.rng);
         let mut nearby = std::mem::take(&mut self.nearby);
         let mut any_ended = false;
-        for k in order {
+        for &k in &order {
             let d = &self.demands[k as usize];
             let (dx, dy) = (d.pxcor as f64, d.pycor as f64);
             nearby.clear();
@@ -680,6 +752,7 @@ impl Simulation {
             }
         }
         self.nearby = nearby;
+        self.demand_order = order;
         if any_ended {
             self.demands.retain(|d| d.t_create != u32::MAX);
         }
@@ -898,89 +971,12 @@ impl Simulation {
         let r = self.cfg.service_radius;
         self.demands.iter().filter(|d| self.torus.distance(x, y, d.pxcor as f64, d.pycor as f64) <= r).count()
     }
-
-    // ---- hooks for the rule tests --------------------------------------------------------
-
-    /// Replace the world state (tests and scenario tools): blocked cells and carriers.
-    #[doc(hidden)]
-    pub fn set_blocked(&mut self, patch: usize, blocked: bool) {
-        if self.blocked[patch] != blocked {
-            self.blocked[patch] = blocked;
-            if blocked {
-                self.n_blocked += 1;
-            } else {
-                self.n_blocked -= 1;
-            }
-        }
-    }
-    #[doc(hidden)]
-    pub fn set_carrier(&mut self, i: usize, x: f64, y: f64, heading: f64) {
-        let (x, y) = self.torus.wrap_point(x, y);
-        self.unlink(i);
-        self.carriers[i].x = x;
-        self.carriers[i].y = y;
-        self.carriers[i].heading = heading;
-        let p = self.torus.patch_of(x, y);
-        self.link(i, p);
-    }
-    #[doc(hidden)]
-    pub fn fields_mut(&mut self) -> (&mut Vec<f64>, &mut Vec<f64>) {
-        (&mut self.phi_de, &mut self.phi_hz)
-    }
-    #[doc(hidden)]
-    pub fn clear_demands(&mut self) {
-        for d in &self.demands {
-            self.has_demand[d.patch as usize] = false;
-        }
-        self.demands.clear();
-    }
-    #[doc(hidden)]
-    pub fn add_demand_at(&mut self, pxcor: i32, pycor: i32, required_time: u32) {
-        let patch = self.torus.index(pxcor, pycor);
-        self.demands.push(Demand {
-            id: self.next_demand_id,
-            patch: patch as u32,
-            pxcor,
-            pycor,
-            t_create: self.ticks,
-            t_first: -1,
-            required_time,
-            remaining: required_time as f64,
-            urgency: 0.0,
-            beacon: false,
-        });
-        self.has_demand[patch] = true;
-        self.next_demand_id += 1;
-        self.spawned += 1;
-    }
-    #[doc(hidden)]
-    pub fn rng_mut(&mut self) -> &mut SimRng {
-        &mut self.rng
-    }
-    #[doc(hidden)]
-    pub fn run_field_update(&mut self) {
-        self.update_fields();
-    }
-    #[doc(hidden)]
-    pub fn run_urgency_update(&mut self) {
-        self.update_urgency();
-    }
-    #[doc(hidden)]
-    pub fn run_hazard_event(&mut self) {
-        self.hazard_event();
-    }
-    #[doc(hidden)]
-    pub fn run_service(&mut self) {
-        self.clear_credit();
-        self.service();
-    }
-    #[doc(hidden)]
-    pub fn run_greedy_turn(&mut self, i: usize) {
-        self.greedy_turn(i);
-    }
 }
 
 /// NetLogo's `round`: .5 rounds up.
 pub fn round_half_up(x: f64) -> f64 {
     (x + 0.5).floor()
 }
+
+#[cfg(test)]
+mod tests;

@@ -11,6 +11,36 @@ pub struct Torus {
     pub min_pycor: i32,
     /// The four von Neumann neighbours of each patch, in the order N, E, S, W.
     pub neighbours4: Vec<[u32; 4]>,
+    /// The 3 x 3 block around each patch, row-major from (-1, -1) to (+1, +1).
+    pub block9: Vec<[u32; 9]>,
+}
+
+/// floor(x) as i32 without a libm call (baseline x86-64 has no rounding instruction).
+/// Exact for |x| < 2^31, which covers every coordinate of a world of at most 4096 cells.
+#[inline]
+pub fn floor_i32(x: f64) -> i32 {
+    let i = x as i32;
+    i - ((i as f64) > x) as i32
+}
+
+/// `v` modulo `n`, fast for the common case of `v` within one period of [0, n).
+#[inline]
+fn wrap_index(v: i32, n: i32) -> usize {
+    if v < 0 {
+        if v >= -n {
+            (v + n) as usize
+        } else {
+            v.rem_euclid(n) as usize
+        }
+    } else if v >= n {
+        if v < 2 * n {
+            (v - n) as usize
+        } else {
+            (v % n) as usize
+        }
+    } else {
+        v as usize
+    }
 }
 
 /// Direction offsets in the order of [`Torus::neighbours4`]: N (+y), E (+x), S, W.
@@ -22,11 +52,17 @@ impl Torus {
         // patch on the negative side (-2..1 for 4).
         let min_pxcor = -((width / 2) as i32);
         let min_pycor = -((height / 2) as i32);
-        let mut t = Torus { width, height, min_pxcor, min_pycor, neighbours4: Vec::new() };
+        let mut t = Torus { width, height, min_pxcor, min_pycor, neighbours4: Vec::new(), block9: Vec::new() };
         t.neighbours4 = (0..width * height)
             .map(|i| {
                 let (px, py) = t.coords(i);
                 DIRECTIONS.map(|(dx, dy)| t.index(px + dx, py + dy) as u32)
+            })
+            .collect();
+        t.block9 = (0..width * height)
+            .map(|i| {
+                let (px, py) = t.coords(i);
+                std::array::from_fn(|k| t.index(px + (k % 3) as i32 - 1, py + (k / 3) as i32 - 1) as u32)
             })
             .collect();
         t
@@ -45,8 +81,8 @@ impl Torus {
     /// Patch index of (pxcor, pycor), wrapping coordinates outside the world.
     #[inline]
     pub fn index(&self, pxcor: i32, pycor: i32) -> usize {
-        let ix = (pxcor - self.min_pxcor).rem_euclid(self.width as i32) as usize;
-        let iy = (pycor - self.min_pycor).rem_euclid(self.height as i32) as usize;
+        let ix = wrap_index(pxcor - self.min_pxcor, self.width as i32);
+        let iy = wrap_index(pycor - self.min_pycor, self.height as i32);
         iy * self.width + ix
     }
 
@@ -59,11 +95,24 @@ impl Torus {
     /// The patch a point belongs to: (round(x), round(y)) with .5 rounding up.
     #[inline]
     pub fn patch_of(&self, x: f64, y: f64) -> usize {
-        self.index((x + 0.5).floor() as i32, (y + 0.5).floor() as i32)
+        self.index(floor_i32(x + 0.5), floor_i32(y + 0.5))
     }
 
     #[inline]
     fn wrap(v: f64, lo: f64, size: f64) -> f64 {
+        // Positions move at most one unit per step, so one add or subtract almost always
+        // suffices; the general case falls back to rem_euclid.
+        let hi = lo + size;
+        let r = if v >= hi {
+            v - size
+        } else if v < lo {
+            v + size
+        } else {
+            return v;
+        };
+        if r >= lo && r < hi {
+            return r;
+        }
         let r = (v - lo).rem_euclid(size);
         // rem_euclid can return `size` itself for a tiny negative input.
         if r >= size {
@@ -82,9 +131,18 @@ impl Torus {
         )
     }
 
+    /// The shortest representative of a displacement `d` with |d| < 1.5 size (always the
+    /// case between wrapped points) on an axis of length `size`.
     #[inline]
     fn shortest(d: f64, size: f64) -> f64 {
-        d - size * (d / size).round()
+        let half = 0.5 * size;
+        if d > half {
+            d - size
+        } else if d < -half {
+            d + size
+        } else {
+            d
+        }
     }
 
     /// Shortest wrapped displacement from (x1, y1) to (x2, y2).
@@ -96,35 +154,23 @@ impl Torus {
     /// Euclidean distance along the shortest wrapped displacement.
     #[inline]
     pub fn distance(&self, x1: f64, y1: f64, x2: f64, y2: f64) -> f64 {
-        let (dx, dy) = self.displacement(x1, y1, x2, y2);
-        dx.hypot(dy)
+        self.distance_sq(x1, y1, x2, y2).sqrt()
     }
 
-    /// Heading in degrees (0 = north, clockwise) from (x1, y1) towards (x2, y2), or
-    /// `None` when the two points coincide (NetLogo's `face` then leaves the heading).
+    /// Squared distance along the shortest wrapped displacement.
     #[inline]
-    pub fn heading_towards(&self, x1: f64, y1: f64, x2: f64, y2: f64) -> Option<f64> {
+    pub fn distance_sq(&self, x1: f64, y1: f64, x2: f64, y2: f64) -> f64 {
         let (dx, dy) = self.displacement(x1, y1, x2, y2);
-        if dx == 0.0 && dy == 0.0 {
-            return None;
-        }
-        Some(dx.atan2(dy).to_degrees().rem_euclid(360.0))
-    }
-
-    /// The point `dist` ahead of (x, y) along `heading` (degrees), wrapped.
-    #[inline]
-    pub fn ahead(&self, x: f64, y: f64, heading: f64, dist: f64) -> (f64, f64) {
-        let (s, c) = heading.to_radians().sin_cos();
-        self.wrap_point(x + dist * s, y + dist * c)
+        dx * dx + dy * dy
     }
 
     /// The distinct patch indices whose area can hold a point within `radius` of (x, y),
     /// or `None` when that box covers a whole axis (then the caller scans everything).
     pub fn patch_box(&self, x: f64, y: f64, radius: f64) -> Option<(i32, i32, i32, i32)> {
-        let lo_x = (x - radius + 0.5).floor() as i32;
-        let hi_x = (x + radius + 0.5).floor() as i32;
-        let lo_y = (y - radius + 0.5).floor() as i32;
-        let hi_y = (y + radius + 0.5).floor() as i32;
+        let lo_x = floor_i32(x - radius + 0.5);
+        let hi_x = floor_i32(x + radius + 0.5);
+        let lo_y = floor_i32(y - radius + 0.5);
+        let hi_y = floor_i32(y + radius + 0.5);
         if (hi_x - lo_x + 1) as usize >= self.width || (hi_y - lo_y + 1) as usize >= self.height {
             None
         } else {
@@ -146,6 +192,13 @@ mod tests {
         assert_eq!(t.index(0, -17), t.index(0, 16));
         let e = Torus::new(4, 6);
         assert_eq!((e.min_pxcor, e.max_pxcor(), e.min_pycor, e.max_pycor()), (-2, 1, -3, 2));
+    }
+
+    #[test]
+    fn floor_i32_is_floor() {
+        for &x in &[-2.5, -2.0, -1.0000001, -0.5, -0.0, 0.0, 0.49999, 0.5, 1.0, 15.999, 16.5, -16.5] {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+        }
     }
 
     #[test]
@@ -175,26 +228,6 @@ mod tests {
         assert!((t.distance(0.0, 16.0, 0.0, -16.0) - 1.0).abs() < 1e-12);
         assert!((t.distance(-16.0, -16.0, 16.0, 16.0) - 2f64.sqrt()).abs() < 1e-12);
         assert!((t.distance(0.0, 0.0, 3.0, 4.0) - 5.0).abs() < 1e-12);
-    }
-
-    #[test]
-    fn heading_and_advance_geometry() {
-        let t = Torus::new(33, 33);
-        let h = |x2, y2| t.heading_towards(0.0, 0.0, x2, y2).unwrap();
-        assert!((h(0.0, 1.0) - 0.0).abs() < 1e-12);
-        assert!((h(1.0, 0.0) - 90.0).abs() < 1e-12);
-        assert!((h(0.0, -1.0) - 180.0).abs() < 1e-12);
-        assert!((h(-1.0, 0.0) - 270.0).abs() < 1e-12);
-        assert!((h(1.0, 1.0) - 45.0).abs() < 1e-12);
-        // Across the seam, the heading points the short way (west).
-        assert!((t.heading_towards(-16.0, 0.0, 16.0, 0.0).unwrap() - 270.0).abs() < 1e-12);
-        assert!(t.heading_towards(1.0, 1.0, 1.0, 1.0).is_none());
-        let (x, y) = t.ahead(0.0, 0.0, 90.0, 1.0);
-        assert!((x - 1.0).abs() < 1e-12 && y.abs() < 1e-12);
-        let (x, y) = t.ahead(0.3, 0.2, 45.0, 1.0);
-        assert!((x - (0.3 + 0.5f64.sqrt())).abs() < 1e-12 && (y - (0.2 + 0.5f64.sqrt())).abs() < 1e-12);
-        let (x, _) = t.ahead(16.2, 0.0, 90.0, 1.0);
-        assert!((x - (-15.8)).abs() < 1e-12);
     }
 
     #[test]

@@ -281,7 +281,7 @@ mod views {
         readonly(PyArray1::from_slice(py, sim.blocked()).reshape([t.height, t.width])?)
     }
     pub fn carriers<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let rows: Vec<f64> = sim.carriers().iter().flat_map(|c| [c.x, c.y, c.heading, c.energy as f64]).collect();
+        let rows: Vec<f64> = sim.carriers().iter().flat_map(|c| [c.x, c.y, c.heading(), c.energy as f64]).collect();
         readonly(PyArray1::from_vec(py, rows).reshape([sim.carriers().len(), 4])?)
     }
     pub fn demands<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyDict>> {

@@ -1,0 +1,406 @@
+//! Each rule of SPEC against its own formula, on small hand-built worlds.
+
+use super::*;
+
+/// A quiet world: no hazards, no demands, no arrivals, no hazard events, no noise.
+fn quiet(carriers: u32) -> Simulation {
+    let over: toml::Table = format!(
+        "num_carriers = {carriers}\nhazard = 0.0\ninitial_des = 0\np_new_de = 0.0\np_hazard_change = 0.0\ntie_noise = 0.0"
+    )
+    .parse()
+    .unwrap();
+    let cfg = Config::from_table(over).unwrap();
+    Simulation::new(cfg, 7, true).unwrap()
+}
+
+fn place(sim: &mut Simulation, i: usize, x: f64, y: f64, heading: f64) {
+    let (x, y) = sim.torus.wrap_point(x, y);
+    sim.unlink(i);
+    let (hx, hy) = heading.to_radians().sin_cos();
+    sim.carriers[i] = Carrier { x, y, hx, hy, energy: sim.carriers[i].energy };
+    let p = sim.torus.patch_of(x, y);
+    sim.link(i, p);
+}
+
+/// Park carriers far from the action (spread along y = -12).
+fn park_all(sim: &mut Simulation) {
+    for i in 0..sim.carriers.len() {
+        place(sim, i, -15.0 + 3.0 * i as f64, -12.0, 0.0);
+    }
+}
+
+fn set_blocked(sim: &mut Simulation, px: i32, py: i32) {
+    let p = sim.torus.index(px, py);
+    sim.blocked[p] = true;
+    sim.n_blocked += 1;
+}
+
+fn add_demand(sim: &mut Simulation, px: i32, py: i32, required: u32) -> usize {
+    let patch = sim.torus.index(px, py);
+    sim.demands.push(Demand {
+        id: sim.next_demand_id,
+        patch: patch as u32,
+        pxcor: px,
+        pycor: py,
+        t_create: sim.ticks,
+        t_first: -1,
+        required_time: required,
+        remaining: required as f64,
+        urgency: 0.0,
+        beacon: false,
+    });
+    sim.has_demand[patch] = true;
+    sim.next_demand_id += 1;
+    sim.spawned += 1;
+    sim.demands.len() - 1
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() < 1e-9
+}
+
+#[test]
+fn urgency_grows_and_is_clamped() {
+    let mut sim = quiet(1);
+    add_demand(&mut sim, 0, 0, 60);
+    for _ in 0..3 {
+        sim.update_urgency();
+    }
+    assert!(close(sim.demands[0].urgency, 3.0 * 0.05));
+    for _ in 0..1000 {
+        sim.update_urgency();
+    }
+    assert_eq!(sim.demands[0].urgency, sim.cfg.u_max);
+}
+
+#[test]
+fn demand_source_is_reseeded_then_capped() {
+    let mut sim = quiet(1);
+    park_all(&mut sim);
+    sim.phi_de.fill(0.0);
+    sim.cfg.diff_de = 0.0;
+    sim.cfg.decay_de = 0.0;
+    sim.cfg.leak_de = 0.0;
+    let k = add_demand(&mut sim, 3, 4, 60);
+    sim.demands[k].urgency = 2.0;
+    sim.update_fields();
+    let p = sim.torus.index(3, 4);
+    assert!(close(sim.phi_de[p], 1.0 + 0.3 * 2.0), "s0 + alpha u");
+    sim.demands[k].beacon = true;
+    sim.update_fields();
+    assert!(close(sim.phi_de[p], 2.0 * 1.6 + 4.0), "plus beacon_bonus");
+    for _ in 0..10 {
+        sim.update_fields();
+    }
+    assert_eq!(sim.phi_de[p], 25.0, "capped at de_cap");
+    sim.cfg.de_cap = 0.0;
+    sim.update_fields();
+    assert!(sim.phi_de[p] > 25.0, "de_cap = 0 means no cap");
+}
+
+#[test]
+fn hazard_field_is_reseeded_on_blocked_patches_and_decays_elsewhere() {
+    let mut sim = quiet(1);
+    park_all(&mut sim);
+    sim.cfg.diff_hz = 0.0;
+    set_blocked(&mut sim, 0, 0);
+    let (b, f) = (sim.torus.index(0, 0), sim.torus.index(5, 5));
+    sim.phi_hz[f] = 2.0;
+    sim.update_fields();
+    assert_eq!(sim.phi_hz[b], 12.0);
+    assert!(close(sim.phi_hz[f], 2.0 * 0.99));
+}
+
+#[test]
+fn field_update_conserves_mass_without_decay() {
+    for diffusion in ["moore8", "vonneumann4"] {
+        let over: toml::Table = format!("decay_de = 0.0\nleak_de = 0.0\ndiffusion = \"{diffusion}\"").parse().unwrap();
+        let mut sim = Simulation::new(Config::from_table(over).unwrap(), 3, false).unwrap();
+        for _ in 0..50 {
+            sim.step();
+        }
+        let before: f64 = sim.phi_de.iter().sum();
+        let added: f64 = sim
+            .demands
+            .iter()
+            .map(|d| {
+                sim.cfg.s0
+                    + sim.cfg.alpha * (d.urgency + sim.cfg.u_growth).min(sim.cfg.u_max)
+                    + if d.beacon { sim.cfg.beacon_bonus } else { 0.0 }
+            })
+            .sum();
+        let capped = sim.demands.iter().any(|d| sim.phi_de[d.patch as usize] > 20.0);
+        sim.update_urgency();
+        sim.update_fields();
+        let after: f64 = sim.phi_de.iter().sum();
+        if !capped {
+            assert!((after - before - added).abs() < 1e-9 * after, "{diffusion}: {before} + {added} != {after}");
+        }
+    }
+}
+
+#[test]
+fn greedy_moves_to_the_best_neighbour_and_advances_one_unit() {
+    let mut sim = quiet(1);
+    place(&mut sim, 0, 0.3, 0.2, 0.0);
+    sim.phi_de.fill(0.0);
+    sim.phi_hz.fill(0.0);
+    let east = sim.torus.index(1, 0);
+    sim.phi_de[east] = 1.0;
+    sim.greedy_turn(0);
+    // Faces the centre of (1, 0) from (0.3, 0.2) and moves one unit along that line.
+    let (dx, dy) = (0.7f64, -0.2f64);
+    let n = dx.hypot(dy);
+    let c = sim.carriers[0];
+    assert!(close(c.x, 0.3 + dx / n) && close(c.y, 0.2 + dy / n), "{c:?}");
+    assert!(close(c.heading(), dx.atan2(dy).to_degrees()));
+    assert_eq!(c.energy, 1);
+    assert_eq!(sim.coverage.iter().sum::<u64>(), 1, "coverage bumped once, before the move");
+}
+
+#[test]
+fn hazard_penalty_and_crowd_penalty_change_the_argmax() {
+    let mut sim = quiet(3);
+    park_all(&mut sim);
+    place(&mut sim, 0, 0.0, 0.0, 0.0);
+    sim.phi_de.fill(0.0);
+    sim.phi_hz.fill(0.0);
+    let (north, east) = (sim.torus.index(0, 1), sim.torus.index(1, 0));
+    sim.phi_de[north] = 1.0;
+    sim.phi_de[east] = 0.9;
+    // Two carriers standing on the north patch: 1.0 - 2 x 0.15 = 0.7 < 0.9.
+    place(&mut sim, 1, -0.3, 1.3, 0.0);
+    place(&mut sim, 2, 0.3, 1.3, 0.0);
+    sim.greedy_turn(0);
+    assert_eq!(sim.carrier_patch[0] as usize, east, "crowd penalty sends it east");
+    // Hazard: with kappa 0.5, phi_hz 0.4 on east makes it 0.9 - 0.2 = 0.7 < 0.75 (west).
+    let mut sim = quiet(1);
+    place(&mut sim, 0, 0.0, 0.0, 0.0);
+    sim.phi_de.fill(0.0);
+    sim.phi_hz.fill(0.0);
+    let (east, west) = (sim.torus.index(1, 0), sim.torus.index(-1, 0));
+    sim.phi_de[east] = 0.9;
+    sim.phi_hz[east] = 0.4;
+    sim.phi_de[west] = 0.75;
+    sim.greedy_turn(0);
+    assert_eq!(sim.carrier_patch[0] as usize, west);
+}
+
+#[test]
+fn blocked_neighbours_are_never_candidates() {
+    let mut sim = quiet(1);
+    place(&mut sim, 0, 0.0, 0.0, 0.0);
+    sim.phi_de.fill(0.0);
+    sim.phi_hz.fill(0.0);
+    let north = sim.torus.index(0, 1);
+    sim.phi_de[north] = 5.0;
+    set_blocked(&mut sim, 0, 1);
+    let south = sim.torus.index(0, -1);
+    sim.phi_de[south] = 0.1;
+    sim.greedy_turn(0);
+    assert_eq!(sim.carrier_patch[0] as usize, south);
+}
+
+#[test]
+fn separation_sidesteps_by_the_sidestep_angle() {
+    let mut sim = quiet(2);
+    park_all(&mut sim);
+    place(&mut sim, 0, 0.0, 0.0, 90.0);
+    place(&mut sim, 1, 0.5, 0.5, 0.0); // distance 0.707 <= 0.8
+    assert!(sim.crowded(0));
+    sim.greedy_turn(0);
+    let c = sim.carriers[0];
+    let h = c.heading();
+    assert!(close(h, 120.0) || close(h, 60.0), "turned +-30 from 90: {h}");
+    assert!(close(c.x, h.to_radians().sin()) && close(c.y, h.to_radians().cos()), "advanced one unit: {c:?}");
+    // Just outside the radius: not crowded.
+    place(&mut sim, 1, 0.0, 0.81, 0.0);
+    place(&mut sim, 0, 0.0, 0.0, 0.0);
+    assert!(!sim.crowded(0));
+    place(&mut sim, 1, 0.0, 0.8, 0.0);
+    assert!(sim.crowded(0), "distance <= radius counts");
+    // Across the seam of the torus.
+    place(&mut sim, 0, 16.4, 0.0, 0.0);
+    place(&mut sim, 1, -16.3, 0.0, 0.0);
+    assert!(sim.crowded(0));
+}
+
+#[test]
+fn sidestep_into_a_blocked_patch_only_turns() {
+    let mut sim = quiet(2);
+    park_all(&mut sim);
+    place(&mut sim, 0, 0.0, 0.0, 0.0);
+    place(&mut sim, 1, 0.2, -0.2, 0.0);
+    // Block the patches 30 degrees either side of north, one unit ahead.
+    set_blocked(&mut sim, 0, 1);
+    set_blocked(&mut sim, 1, 1);
+    set_blocked(&mut sim, -1, 1);
+    sim.greedy_turn(0);
+    let c = sim.carriers[0];
+    assert_eq!((c.x, c.y, c.energy), (0.0, 0.0, 0));
+    assert!(close(c.heading(), 30.0) || close(c.heading(), 330.0));
+}
+
+#[test]
+fn boxed_in_carrier_wanders_with_wander_prob_or_stays() {
+    for (prob, expect_turn) in [(0.0, false), (1.0, true)] {
+        let mut sim = quiet(1);
+        sim.cfg.wander_prob = prob;
+        place(&mut sim, 0, 0.0, 0.0, 0.0);
+        for (dx, dy) in crate::torus::DIRECTIONS {
+            set_blocked(&mut sim, dx, dy);
+        }
+        sim.greedy_turn(0);
+        let c = sim.carriers[0];
+        let h = c.heading();
+        if expect_turn {
+            assert!([270.0, 315.0, 45.0, 90.0].iter().any(|&t| close(h, t)), "wander turn: {h}");
+            // A 45-degree turn reaches a free diagonal patch; a 90-degree one a blocked neighbour.
+            let moved = c.energy == 1;
+            assert_eq!(moved, close(h, 45.0) || close(h, 315.0));
+        } else {
+            assert_eq!((c.x, c.y, h, c.energy), (0.0, 0.0, 0.0, 0));
+        }
+    }
+}
+
+#[test]
+fn service_by_several_carriers_and_one_carrier_for_two_demands() {
+    let mut sim = quiet(3);
+    park_all(&mut sim);
+    let a = add_demand(&mut sim, 0, 0, 60);
+    let b = add_demand(&mut sim, 3, 0, 60);
+    place(&mut sim, 0, 1.5, 0.0, 0.0); // 1.5 from both demands: serves both
+    place(&mut sim, 1, 0.0, 2.0, 0.0); // exactly service_radius from a
+    place(&mut sim, 2, 0.0, -2.01, 0.0); // just outside
+    sim.ticks = 5;
+    sim.service();
+    assert!(close(sim.demands[a].remaining, 58.0));
+    assert!(close(sim.demands[b].remaining, 59.0));
+    assert_eq!((sim.demands[a].t_first, sim.demands[a].beacon), (5, true));
+    assert!(close(sim.credit.work[0], 2.0) && close(sim.credit.work[1], 1.0) && sim.credit.work[2] == 0.0);
+    // Completion: remaining reaches zero; TTFR and TiS from t_create = 0.
+    sim.demands[a].remaining = 2.0;
+    sim.ticks = 9;
+    sim.service();
+    assert_eq!(sim.served, 1);
+    let rec = &sim.events().unwrap()[0];
+    assert_eq!((rec.ttfr, rec.latency, rec.missed, rec.t_done), (5, 9, false, 9));
+    assert!(close(sim.credit.completions[0], 0.5) && close(sim.credit.completions[1], 0.5));
+    assert!(!sim.has_demand[sim.torus.index(0, 0)]);
+    assert_eq!(sim.demands.len(), 1);
+}
+
+#[test]
+fn demands_older_than_the_cutoff_are_missed() {
+    let mut sim = quiet(1);
+    park_all(&mut sim);
+    add_demand(&mut sim, 0, 0, 60);
+    sim.ticks = 700;
+    sim.service();
+    assert_eq!(sim.missed, 0, "age 700 is not yet over the cutoff");
+    sim.ticks = 701;
+    sim.service();
+    assert_eq!((sim.missed, sim.demands.len()), (1, 0));
+    let rec = &sim.events().unwrap()[0];
+    assert_eq!((rec.ttfr, rec.latency, rec.missed), (-1, 701, true));
+    let s = sim.summary();
+    assert_eq!(s.mean_ttfr, -1.0, "no contact: TTFR not recorded");
+    assert_eq!(s.mean_latency, 701.0);
+}
+
+#[test]
+fn run_ends_at_max_ticks_or_quota() {
+    let over: toml::Table = "max_ticks = 123\nde_quota = 0".parse().unwrap();
+    let s = Simulation::new(Config::from_table(over).unwrap(), 1, false).unwrap().run();
+    assert_eq!(s.ticks, 123);
+    let over: toml::Table = "de_quota = 5\np_new_de = 0.2".parse().unwrap();
+    let mut sim = Simulation::new(Config::from_table(over).unwrap(), 1, false).unwrap();
+    let s = sim.run();
+    assert_eq!(s.served + s.missed, 5);
+    assert_eq!(sim.ended(), Some(EndReason::Quota));
+    assert!(s.ticks < 5000);
+    assert!(close(s.service_throughput, s.served as f64 / s.ticks as f64));
+}
+
+#[test]
+fn mark_missed_variant_counts_active_demands_as_missed() {
+    let base = "max_ticks = 50\np_new_de = 0.2\nnum_carriers = 2";
+    let report = Simulation::new(Config::from_table(base.parse().unwrap()).unwrap(), 4, false).unwrap().run();
+    let over: toml::Table = format!("{base}\nrun_end = \"mark_missed\"").parse().unwrap();
+    let mut sim = Simulation::new(Config::from_table(over).unwrap(), 4, false).unwrap();
+    let marked = sim.run();
+    let active_at_end = report.spawned - report.served - report.missed;
+    assert!(active_at_end > 0);
+    assert_eq!(marked.missed, report.missed + active_at_end);
+    assert!(sim.demands().is_empty());
+}
+
+#[test]
+fn coverage_entropy_is_within_its_bounds() {
+    for (c, seed) in [(1, 1), (25, 2), (100, 3)] {
+        let over: toml::Table = format!("num_carriers = {c}\nmax_ticks = 300").parse().unwrap();
+        let s = Simulation::new(Config::from_table(over).unwrap(), seed, false).unwrap().run();
+        assert!(s.coverage_entropy > 0.0 && s.coverage_entropy <= (256f64).ln() + 1e-12, "{}", s.coverage_entropy);
+    }
+    let sim = quiet(1);
+    assert_eq!(sim.summary().coverage_entropy, 0.0, "no visits yet");
+}
+
+#[test]
+fn hazard_events_revert_toward_the_target() {
+    let over: toml::Table = "hazard = 0.2\np_hazard_change = 0.0".parse().unwrap();
+    let mut sim = Simulation::new(Config::from_table(over).unwrap(), 5, false).unwrap();
+    let n = sim.torus.num_patches() as f64;
+    assert_eq!(sim.n_blocked as f64, (n * 0.12 + 0.5).floor(), "setup blocks round(0.6 f* N)");
+    let mut last_gap = 0.2 - sim.n_blocked as f64 / n;
+    let initially = sim.blocked.clone();
+    for _ in 0..200 {
+        let before = sim.n_blocked as f64;
+        let gap = 0.2 - before / n;
+        sim.hazard_event();
+        let flips = ((gap.abs() * 0.05 * n + 0.5).floor()).max(1.0);
+        let expect = if gap > 0.0 { before + flips } else { before - flips };
+        assert_eq!(sim.n_blocked as f64, expect);
+        assert_eq!(sim.blocked.iter().filter(|&&b| b).count(), sim.n_blocked);
+        last_gap = 0.2 - sim.n_blocked as f64 / n;
+    }
+    assert!(last_gap.abs() <= 1.0 / n + 1e-12, "oscillates within one patch of the target: {last_gap}");
+    // Patches the events blocked carry hz_source; those they unblocked are cleared.
+    for (p, (&now, &before)) in sim.blocked.iter().zip(&initially).enumerate() {
+        if now && !before {
+            assert_eq!(sim.phi_hz[p], 12.0);
+        }
+        if before && !now {
+            assert_eq!(sim.phi_hz[p], 0.0);
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_run_bit_for_bit() {
+    let cfg = Config::default();
+    let a = Simulation::new(cfg.clone(), 11, true).unwrap();
+    let mut b = a.clone();
+    let mut a = a;
+    assert_eq!(a.run(), b.run());
+    assert_eq!(a.events(), b.events());
+    let c = Simulation::new(cfg, 12, false).unwrap().run();
+    assert_ne!(a.summary(), c);
+}
+
+#[test]
+fn setup_places_carriers_on_free_patches_one_unit_apart() {
+    for origin in [false, true] {
+        let over: toml::Table =
+            format!("num_carriers = 100\nhazard = 0.28\ncarriers_start_at_origin = {origin}").parse().unwrap();
+        let sim = Simulation::new(Config::from_table(over).unwrap(), 9, false).unwrap();
+        let cs = sim.carriers();
+        for (i, a) in cs.iter().enumerate() {
+            assert!(!sim.blocked[sim.torus.patch_of(a.x, a.y)]);
+            for b in &cs[i + 1..] {
+                assert!(sim.torus.distance(a.x, a.y, b.x, b.y) > 1.0);
+            }
+        }
+    }
+}

@@ -1,0 +1,260 @@
+"""The simulator core through its Python API: configs, runs, views, sweeps, CLI."""
+
+from __future__ import annotations
+
+import csv
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import xsycon_env as xs
+from tests.conftest import CONFIGS, env_config_files
+
+SMALL = {"max_ticks": 300, "de_quota": 0}
+
+
+def test_defaults_are_the_paper_file():
+    cfg = xs.load_config()
+    assert cfg == xs.load_config(CONFIGS / "paper.toml")
+    assert (cfg.kappa, cfg.num_carriers, cfg.diffusion, cfg.max_ticks) == (0.5, 25, "moore8", 5000)
+
+
+@pytest.mark.parametrize(
+    "overrides, words",
+    [
+        ({"kapa": 1.0}, ["kapa", "kappa"]),
+        ({"kappa": "high"}, ["kappa", "f64"]),
+        ({"p_new_de": 1.5}, ["p_new_de", "1.5", "[0, 1]"]),
+        ({"world_width": 2}, ["world_width", "at least 3"]),
+        ({"num_carriers": 10_000}, ["num_carriers"]),
+        ({"service_radius": -1.0}, ["service_radius", ">= 0"]),
+        ({"diffusion": "moore9"}, ["diffusion", "moore8", "vonneumann4"]),
+        ({"reward": {"tema": True}}, ["tema"]),
+    ],
+)
+def test_bad_config_is_a_value_error_naming_the_key(overrides, words):
+    with pytest.raises(xs.ConfigError) as e:
+        xs.load_config(**overrides)
+    assert isinstance(e.value, ValueError)
+    for w in words:
+        assert w in str(e.value)
+
+
+def test_unknown_key_in_a_file_names_the_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("kappa = 1.2\nbeaconing = false\n")
+    with pytest.raises(xs.ConfigError, match="bad.toml.*beaconing"):
+        xs.load_config(p)
+
+
+@pytest.mark.parametrize("path", env_config_files(), ids=lambda p: str(p.relative_to(CONFIGS)))
+def test_every_config_file_loads_and_runs(path):
+    cfg = xs.load_config(path, **SMALL)
+    out = xs.Simulation(cfg, seed=1).run()
+    assert out["ticks"] == 300
+
+
+def test_every_sweep_file_loads():
+    for p in CONFIGS.rglob("*.toml"):
+        if "[sweep]" in p.read_text():
+            cols = xs.sweep_columns(p)
+            assert cols[:5] == ["num_carriers", "p_new_de", "hazard", "kappa", "seed"]
+
+
+def test_config_round_trips_and_pickles():
+    cfg = xs.load_config(kappa=1.2, reward={"team": True})
+    assert cfg.reward["team"] is True
+    assert xs.Config.from_toml(cfg.to_toml()) == cfg
+    assert pickle.loads(pickle.dumps(cfg)) == cfg
+    assert cfg.replace(kappa=0.5) == xs.load_config(reward={"team": True})
+    assert cfg.to_dict()["kappa"] == 1.2
+
+
+def test_same_seed_same_run_and_different_seed_differs():
+    cfg = xs.load_config(max_ticks=800)
+    a = xs.Simulation(cfg, seed=3, record_events=True)
+    b = xs.Simulation(cfg, seed=3, record_events=True)
+    assert a.run() == b.run()
+    for k, v in a.events().items():
+        np.testing.assert_array_equal(v, b.events()[k])
+    assert xs.Simulation(cfg, seed=4).run() != a.summary()
+
+
+def test_metrics_agree_with_the_event_log():
+    sim = xs.Simulation(xs.load_config(max_ticks=3000, p_new_de=0.05), seed=2, record_events=True)
+    s = sim.run()
+    ev = sim.events()
+    assert s["served"] + s["missed"] == len(ev["id"])
+    assert s["missed"] == int(ev["missed"].sum())
+    assert s["mean_latency"] == pytest.approx(ev["latency"].mean())
+    contact = ev["ttfr"] >= 0
+    assert s["mean_ttfr"] == pytest.approx(ev["ttfr"][contact].mean())
+    assert s["miss_rate"] == pytest.approx(s["missed"] / s["spawned"])
+    assert s["service_throughput"] == pytest.approx(s["served"] / s["ticks"])
+    assert 0 < s["coverage_entropy"] <= np.log(256)
+    # Served demands got exactly their required work: latency >= required_time / C.
+    served = ~ev["missed"]
+    assert np.all(ev["latency"][served] >= np.ceil(ev["required_time"][served] / sim.config.num_carriers) - 1)
+
+
+def test_views_are_read_only_and_shaped():
+    sim = xs.Simulation(xs.load_config(world_width=9, world_height=7, num_carriers=3), seed=1)
+    sim.step(5)
+    assert sim.ticks == 5
+    for arr, shape in [
+        (sim.phi_de, (7, 9)),
+        (sim.phi_hz, (7, 9)),
+        (sim.blocked, (7, 9)),
+        (sim.carriers, (3, 4)),
+    ]:
+        assert arr.shape == shape
+        assert not arr.flags.writeable
+        with pytest.raises(ValueError):
+            arr[0, 0] = 1
+    assert sim.coverage.sum() == 5 * 3
+    d = sim.demands
+    assert set(d) >= {"pxcor", "pycor", "remaining", "beacon"}
+
+
+def test_step_stops_at_the_end():
+    sim = xs.Simulation(xs.load_config(max_ticks=10), seed=1)
+    assert sim.step(100) is True
+    assert sim.ticks == 10 and sim.done
+
+
+def test_events_need_record_events():
+    with pytest.raises(ValueError, match="record_events"):
+        xs.Simulation(seed=1).events()
+
+
+def _sweep_file(tmp_path: Path, seeds: int = 2, max_ticks: int = 200) -> Path:
+    p = tmp_path / "sweep.toml"
+    p.write_text(
+        f"max_ticks = {max_ticks}\nde_quota = 0\n[sweep]\nseeds = {seeds}\n"
+        "[sweep.grid]\nnum_carriers = [5, 10]\nkappa = [0.5, 1.6]\nbeacon_bonus = [0.0, 4.0]\n"
+    )
+    return p
+
+
+def _rows(path: Path) -> list[list[str]]:
+    with open(path, newline="") as f:
+        return list(csv.reader(f))
+
+
+def test_sweep_columns_rows_and_thread_independence(tmp_path):
+    spec = _sweep_file(tmp_path)
+    one, two = tmp_path / "one.csv", tmp_path / "two.csv"
+    r1 = xs.run_sweep(spec, one, jobs=1)
+    r2 = xs.run_sweep(spec, two, jobs=2)
+    assert r1["written"] == r2["written"] == 16
+    assert one.read_bytes() == two.read_bytes(), "same sweep, same file, whatever the thread count"
+    rows = _rows(one)
+    assert rows[0] == [
+        "num_carriers",
+        "p_new_de",
+        "hazard",
+        "kappa",
+        "seed",
+        "ticks",
+        "spawned",
+        "served",
+        "missed",
+        "service_throughput",
+        "miss_rate",
+        "mean_ttfr",
+        "mean_latency",
+        "energy_per_task",
+        "coverage_entropy",
+        "field_mean",
+        "field_var",
+        "beacon_bonus",
+    ]
+    assert len(rows) == 17
+    # A row is exactly the run it names.
+    first = dict(zip(rows[0], rows[1]))
+    cfg = xs.load_config(
+        max_ticks=200,
+        de_quota=0,
+        num_carriers=int(first["num_carriers"]),
+        kappa=float(first["kappa"]),
+        beacon_bonus=float(first["beacon_bonus"]),
+    )
+    direct = xs.Simulation(cfg, seed=int(first["seed"])).run()
+    assert float(first["miss_rate"]) == direct["miss_rate"]
+    assert int(first["served"]) == direct["served"]
+
+
+def test_interrupted_sweep_keeps_rows_and_resumes_to_the_same_file(tmp_path):
+    # Long enough runs (64 x 3000 ticks) that the interrupt lands mid-sweep.
+    spec = _sweep_file(tmp_path, seeds=8, max_ticks=3000)
+    full, part = tmp_path / "full.csv", tmp_path / "part.csv"
+    xs.run_sweep(spec, full, jobs=2)
+
+    def stop_after_five(done, total):
+        if done >= 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        xs.run_sweep(spec, part, jobs=2, progress=stop_after_five)
+    kept = _rows(part)[1:]
+    assert 5 <= len(kept) < 64, "finished rows are on disk"
+    full_rows = {tuple(r) for r in _rows(full)[1:]}
+    assert all(tuple(r) in full_rows for r in kept), "kept rows are complete and correct"
+    report = xs.run_sweep(spec, part, jobs=2, resume=True)
+    assert report["skipped"] == len(kept) and report["written"] == 64 - len(kept)
+    assert part.read_bytes() == full.read_bytes()
+
+
+def test_resume_refuses_a_file_of_another_sweep(tmp_path):
+    spec = _sweep_file(tmp_path)
+    out = tmp_path / "other.csv"
+    out.write_text("a,b\n1,2\n")
+    with pytest.raises(xs.TableError, match="cannot resume"):
+        xs.run_sweep(spec, out, resume=True)
+
+
+def test_sweep_file_errors_name_the_setting(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("[sweep]\nseeds = 1\n[sweep.grid]\np_new_de = [0.1, 2.0]\n")
+    with pytest.raises(xs.ConfigError, match="p_new_de=2.0"):
+        xs.run_sweep(p, tmp_path / "x.csv")
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "xsycon_env.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_cli_run_prints_metrics_and_writes_events(tmp_path):
+    events = tmp_path / "ev.csv"
+    r = run_cli(
+        "run",
+        "--seed",
+        "2",
+        "--set",
+        "max_ticks=500",
+        "--set",
+        "diffusion=vonneumann4",
+        "--events",
+        str(events),
+    )
+    assert r.returncode == 0, r.stderr
+    assert "miss_rate" in r.stdout and "ticks" in r.stdout
+    rows = _rows(events)
+    assert rows[0][:3] == ["id", "pxcor", "pycor"] and len(rows) > 1
+
+
+def test_cli_reports_config_errors_cleanly():
+    r = run_cli("run", "--set", "kappa=-1")
+    assert r.returncode == 2
+    assert "kappa" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_sweep(tmp_path):
+    out = tmp_path / "s.csv"
+    r = run_cli("sweep", str(_sweep_file(tmp_path, seeds=1)), "--out", str(out), "--jobs", "2")
+    assert r.returncode == 0, r.stderr
+    assert len(_rows(out)) == 9
