@@ -17,14 +17,29 @@ ActionDict = dict[str, Any]
 
 
 def observation_bounds(config: _core.Config) -> tuple[np.ndarray, np.ndarray]:
-    """Per-feature (low, high) of a carrier's observation under ``config``."""
+    """Per-feature (low, high) of a carrier's observation under ``config``.
+
+    The fields are bounded: diffusion is a convex combination, so phi_hz never exceeds
+    hz_source and, with a cap, phi_de never exceeds de_cap (no cap: unbounded). Sensor
+    noise can push a sensed value past these, so with noise the fields are unbounded.
+    """
     names = config.observation_names
     low = np.zeros(len(names), dtype=np.float32)
     high = np.full(len(names), np.inf, dtype=np.float32)
-    count_high = float(config.num_carriers) * (0.25 if config.observation["scale"] == "normalized" else 1.0)
+    normalized = config.observation["scale"] == "normalized"
+    de_scale = 1.0 / (config.s0 + config.alpha * config.u_max + config.beacon_bonus) if normalized else 1.0
+    hz_scale = 1.0 / config.hz_source if normalized and config.hz_source > 0 else 1.0
+    noisy = config.observation["field_noise"] > 0
+    de_high = config.de_cap * de_scale if config.de_cap > 0 and not noisy else np.inf
+    hz_high = config.hz_source * hz_scale if not noisy else np.inf
+    count_high = float(config.num_carriers - 1) * (0.25 if normalized else 1.0)
     for i, name in enumerate(names):
         feature = name.split(".")[-1]
-        if feature in ("blocked", "crowded"):
+        if feature == "phi_de":
+            high[i] = de_high
+        elif feature == "phi_hz":
+            high[i] = hz_high
+        elif feature in ("blocked", "crowded"):
             high[i] = 1.0
         elif feature == "carriers":
             high[i] = count_high
@@ -55,10 +70,10 @@ class XSyconParallelEnv(ParallelEnv):
 
     | index  | meaning                                             | range (raw)      |
     |--------|-----------------------------------------------------|------------------|
-    | 4k + 0 | phi_de of the cell                                  | [0, inf)         |
-    | 4k + 1 | phi_hz of the cell                                  | [0, inf)         |
+    | 4k + 0 | phi_de of the cell                                  | [0, de_cap]      |
+    | 4k + 1 | phi_hz of the cell                                  | [0, hz_source]   |
     | 4k + 2 | blocked (1) or free (0)                             | {0, 1}           |
-    | 4k + 3 | number of other carriers on the cell                | [0, C]           |
+    | 4k + 3 | number of other carriers on the cell                | [0, C - 1]       |
     | 20     | crowded: another carrier within separation_radius   | {0, 1}           |
     | 21, 22 | sin, cos of heading (``observation.heading``)       | [-1, 1]          |
     | last   | demands within service_radius (``observation.demands_nearby``) | [0, max_active_des] |
@@ -149,7 +164,13 @@ class XSyconParallelEnv(ParallelEnv):
         self._observation_space = spaces.Box(low, high, dtype=np.float32)
         self._action_space = spaces.Discrete(_core.NUM_ACTIONS)
         shape = (len(_core.STATE_CHANNELS), int(self.config.world_height), int(self.config.world_width))
-        self.state_space = spaces.Box(0.0, np.inf, shape=shape, dtype=np.float32)
+        state_high = np.full(shape, np.inf, dtype=np.float32)
+        state_high[1] = self.config.hz_source
+        state_high[2] = state_high[4] = state_high[5] = 1.0
+        state_high[3] = self.config.num_carriers
+        if self.config.de_cap > 0:
+            state_high[0] = self.config.de_cap
+        self.state_space = spaces.Box(np.zeros(shape, np.float32), state_high, dtype=np.float32)
         self._state = np.zeros(shape, dtype=np.float32)
         self._viewer: Any = None
 
