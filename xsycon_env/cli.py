@@ -224,6 +224,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return evaluate_cli(args)
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from xsycon_env.benchmark import main as bench
+
+    bench(args.which)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="xsycon", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -297,6 +304,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="eval", help="output prefix for .csv and .md")
     sp.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one key in every config")
     sp.set_defaults(func=cmd_eval)
+
+    sp = sub.add_parser("bench", help="throughput of the ParallelEnv and the VecEnv (prints numbers)")
+    sp.add_argument("which", nargs="*", choices=["env", "vec"], help="default: both")
+    sp.set_defaults(func=cmd_bench)
     return p
 
 

@@ -597,6 +597,12 @@ impl PyVecWorlds {
         Ok((summary_dict(py, s)?, end.terminated, end.truncated))
     }
 
+    /// A copy of world `world` as it is now (to render or inspect it).
+    fn snapshot(&self, world: usize) -> PyResult<PyWorld> {
+        let w = self.worlds.worlds().get(world).ok_or_else(|| PyValueError::new_err(format!("world {world} out of range")))?;
+        Ok(PyWorld { world: w.clone() })
+    }
+
     /// The metrics so far of world `world`'s current episode.
     fn summary<'py>(&self, py: Python<'py>, world: usize) -> PyResult<Bound<'py, PyDict>> {
         let w = self

@@ -1,0 +1,63 @@
+"""How far is the greedy policy driven through the env from the built-in controller?
+
+In the built-in controller (SPEC 7) each carrier decides at its turn, seeing the moves
+already made this tick; through the env every carrier decides from one snapshot taken
+before the moves. This measures the difference on the paper's baseline slice (C 25,
+hazard 0.15, p_new_de 0.03) at every kappa of the grid, with Welch's t per metric.
+
+    python -m baselines.parity --seeds 30
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from baselines.evaluate import REPORTED, run_episodes
+
+KAPPAS = (0.5, 0.8, 1.2, 1.6)
+
+
+def welch(a: np.ndarray, b: np.ndarray) -> float:
+    se = np.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b))
+    return float((a.mean() - b.mean()) / se) if se > 0 else 0.0
+
+
+def parity(seeds: int = 30, seed: int = 1, jobs: int = 2) -> list[dict]:
+    import xsycon_env as xs
+
+    rows = []
+    for kappa in KAPPAS:
+        cfg = xs.load_config(hazard=0.15, p_new_de=0.03, kappa=kappa)
+        env_runs = run_episodes(cfg, "greedy", seeds, seed, threads=jobs, label=f"env greedy, kappa {kappa}")
+        path = f"/tmp/xsycon_parity_{kappa}.toml"
+        with open(path, "w") as f:
+            f.write(f"hazard = 0.15\np_new_de = 0.03\nkappa = {kappa}\n[sweep]\nseeds = {seeds}\nseed_start = {seed}\n")
+        out = f"/tmp/xsycon_parity_{kappa}.csv"
+        xs.run_sweep(path, out, jobs=jobs)
+        import csv
+
+        with open(out) as f:
+            builtin = list(csv.DictReader(f))
+        for m, title in REPORTED:
+            a = np.array([r[m] for r in env_runs], float)
+            b = np.array([float(r[m]) for r in builtin])
+            rows.append({"kappa": kappa, "metric": title, "env": a.mean(), "builtin": b.mean(), "t": welch(a, b)})
+    return rows
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--seeds", type=int, default=30)
+    p.add_argument("--seed", type=int, default=1)
+    args = p.parse_args()
+    rows = parity(args.seeds, args.seed)
+    print(f"| kappa | metric | greedy via env | built-in | Welch t ({args.seeds} + {args.seeds} runs) |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['kappa']} | {r['metric']} | {r['env']:.4g} | {r['builtin']:.4g} | {r['t']:+.2f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,156 @@
+"""Train a shared policy over all carriers with Stable-Baselines3 (``xsycon train``)."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+PPO_KEYS = {
+    "learning_rate",
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+}
+
+
+def load_training_config(path: str | Path) -> dict[str, Any]:
+    """Read a training TOML: [env] (base config + overrides), [vec], [ppo], [train]."""
+    path = Path(path)
+    with open(path, "rb") as f:
+        cfg = tomllib.load(f)
+    unknown = set(cfg) - {"env", "vec", "ppo", "train"}
+    if unknown:
+        raise ValueError(f"{path}: unknown tables {sorted(unknown)}; expected env, vec, ppo, train")
+    ppo = dict(cfg.get("ppo", {}))
+    bad = set(ppo) - PPO_KEYS - {"policy", "net_arch"}
+    if bad:
+        raise ValueError(
+            f"{path}: unknown [ppo] keys {sorted(bad)}; expected {sorted(PPO_KEYS | {'policy', 'net_arch'})}"
+        )
+    for section, keys in {
+        "vec": {"num_worlds", "threads", "seed"},
+        "train": {"total_timesteps", "checkpoint_every", "out_dir", "seed"},
+    }.items():
+        bad = set(cfg.get(section, {})) - keys
+        if bad:
+            raise ValueError(f"{path}: unknown [{section}] keys {sorted(bad)}; expected {sorted(keys)}")
+    cfg["_path"] = path
+    return cfg
+
+
+def env_config(cfg: dict[str, Any]):
+    """The env Config of a training config: its [env] base file, then its keys."""
+    from xsycon_env import load_config
+
+    env = dict(cfg.get("env", {}))
+    base = env.pop("base", None)
+    base_path = (cfg["_path"].parent / base) if base else None
+    return load_config(base_path, **env)
+
+
+class _Progress:
+    """SB3 callback: a tqdm bar over agent-steps, and the episodes' SPEC metrics logged."""
+
+    def __new__(cls, total: int):
+        from stable_baselines3.common.callbacks import BaseCallback
+        from tqdm.auto import tqdm
+
+        class Progress(BaseCallback):
+            def _on_training_start(self) -> None:
+                self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="train", mininterval=1.0)
+
+            def _on_step(self) -> bool:
+                self.bar.update(self.num_timesteps - self.bar.n)
+                seen = set()
+                for info in self.locals["infos"]:
+                    m = info.get("metrics")
+                    if m is not None and id(m) not in seen:
+                        seen.add(id(m))
+                        for k in ("miss_rate", "mean_latency", "mean_ttfr", "service_throughput"):
+                            self.logger.record_mean(f"episode/{k}", m[k])
+                return True
+
+            def _on_training_end(self) -> None:
+                self.bar.close()
+
+        return Progress()
+
+
+def train(
+    config_path: str | Path,
+    out_dir: str | Path | None = None,
+    total_timesteps: int | None = None,
+    seed: int | None = None,
+) -> Path:
+    """Train PPO as the config says; returns the saved model's path. Writes into the
+    output folder: ``model.zip``, ``env.toml`` (the exact env config), ``train.toml`` (the
+    training config), ``progress.csv`` and TensorBoard logs, and checkpoints."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.logger import configure
+
+    from xsycon_env.sb3 import XSyconVecEnv
+
+    cfg = load_training_config(config_path)
+    vec, ppo, tr = cfg.get("vec", {}), dict(cfg.get("ppo", {})), cfg.get("train", {})
+    out = Path(out_dir or tr.get("out_dir", "runs/train"))
+    out.mkdir(parents=True, exist_ok=True)
+    seed = int(seed if seed is not None else tr.get("seed", 0))
+    total = int(total_timesteps or tr.get("total_timesteps", 1_000_000))
+    env_cfg = env_config(cfg)
+    (out / "env.toml").write_text(env_cfg.to_toml())
+    shutil.copyfile(cfg["_path"], out / "train.toml")
+
+    venv = XSyconVecEnv(
+        env_cfg,
+        num_worlds=int(vec.get("num_worlds", 8)),
+        seed=int(vec.get("seed", seed)),
+        threads=int(vec.get("threads", 0)),
+    )
+    policy = ppo.pop("policy", "MlpPolicy")
+    net_arch = ppo.pop("net_arch", [64, 64])
+    model = PPO(policy, venv, seed=seed, verbose=0, policy_kwargs={"net_arch": list(net_arch)}, **ppo)
+    model.set_logger(configure(str(out), ["csv", "tensorboard"]))
+    callbacks = [_Progress(total)]
+    every = int(tr.get("checkpoint_every", 0))
+    if every > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(1, every // venv.num_envs), save_path=str(out / "checkpoints"), name_prefix="model"
+            )
+        )
+    t0 = time.perf_counter()
+    try:
+        model.learn(total_timesteps=total, callback=CallbackList(callbacks))
+    finally:
+        model.logger.close()  # flushes and closes progress.csv and the TensorBoard writer
+    seconds = time.perf_counter() - t0
+    path = out / "model.zip"
+    model.save(path)
+    (out / "timing.toml").write_text(
+        f"agent_steps = {model.num_timesteps}\nwall_seconds = {seconds:.1f}\n"
+        f"agent_steps_per_second = {model.num_timesteps / seconds:.0f}\n"
+    )
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    from xsycon_env.cli import main as cli_main
+
+    return cli_main(["train", *(argv or [])])
+
+
+if __name__ == "__main__":
+    import sys
+
+    raise SystemExit(main(sys.argv[1:]))

@@ -1,0 +1,110 @@
+"""Batched worlds: N worlds x C carriers stepped in Rust as one flat batch of agents."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from xsycon_env import _core
+from xsycon_env.config import resolve_config
+from xsycon_env.xsycon_v0 import observation_bounds
+
+
+class VecEnv:
+    """``num_worlds`` copies of ``xsycon_v0`` stepped together, in parallel in Rust.
+
+    Agent ``k`` is carrier ``k % C`` of world ``k // C``. Observations, actions, rewards
+    and episode ends are those of the ParallelEnv. World ``i`` of a VecEnv seeded ``s``
+    is the ParallelEnv reset with seed ``s + i``, and it continues that env's seed chain
+    when it resets itself (so the two give identical rollouts for identical actions).
+
+    The arrays returned by :meth:`reset` and :meth:`step` are buffers owned by this
+    object and rewritten in place by the next call (Rust writes into them, no copies);
+    copy what you keep.
+
+    Worlds reset themselves when their episode ends. ``step`` then returns, in
+    ``infos``, one dict per ended world: ``{"world", "metrics", "final_observation",
+    "terminated", "truncated"}``; the observations returned for that world are already
+    those of its new episode.
+    """
+
+    def __init__(
+        self,
+        config: _core.Config | str | os.PathLike[str] | None = None,
+        num_worlds: int = 1,
+        seed: int = 0,
+        threads: int = 0,
+        **overrides: Any,
+    ) -> None:
+        if not isinstance(num_worlds, (int, np.integer)) or num_worlds < 1:
+            raise ValueError(f"num_worlds: expected an integer >= 1, got {num_worlds!r}")
+        self.config = resolve_config(config, overrides)
+        self._seed = int(seed)
+        self._worlds = _core.VecWorlds(self.config, int(num_worlds), self._seed, int(threads))
+        self.num_worlds = self._worlds.num_worlds
+        self.num_carriers = self._worlds.num_carriers
+        self.num_agents = self._worlds.num_agents
+        d = self._worlds.observation_size
+        low, high = observation_bounds(self.config)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = spaces.Discrete(_core.NUM_ACTIONS)
+        self.observations = np.zeros((self.num_agents, d), dtype=np.float32)
+        self.rewards = np.zeros(self.num_agents, dtype=np.float32)
+        self.terminated = np.zeros(self.num_agents, dtype=bool)
+        self.truncated = np.zeros(self.num_agents, dtype=bool)
+        self._final = np.zeros((self.num_carriers, d), dtype=np.float32)
+        self._seeded_once = False
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Reset every world (world ``i`` with ``seed + i``; None = the constructor's seed
+        the first time, then each world's next seed) and return the observations."""
+        if seed is None and not self._seeded_once:
+            seed = self._seed
+        self._seeded_once = True
+        self._worlds.reset(self.observations, None if seed is None else int(seed))
+        self.terminated[:] = False
+        self.truncated[:] = False
+        return self.observations
+
+    def _actions(self, actions: Any) -> np.ndarray:
+        a = np.asarray(actions)
+        if a.dtype.kind not in "iu":
+            raise TypeError(f"actions: expected an integer array (dtype int64), got dtype {a.dtype}")
+        if a.shape != (self.num_agents,):
+            raise ValueError(f"actions: expected shape ({self.num_agents},) (num_worlds x num_carriers), got {a.shape}")
+        return np.ascontiguousarray(a, dtype=np.int64)
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """One tick in every world. ``actions``: integers in 0..6, shape (num_agents,)."""
+        ended = self._worlds.step(
+            self._actions(actions), self.observations, self.rewards, self.terminated, self.truncated
+        )
+        infos = []
+        for w in ended:
+            metrics, terminated, truncated = self._worlds.finished(w, self._final)
+            infos.append(
+                {
+                    "world": w,
+                    "metrics": metrics,
+                    "final_observation": self._final.copy(),
+                    "terminated": terminated,
+                    "truncated": truncated,
+                }
+            )
+        return self.observations, self.rewards, self.terminated, self.truncated, infos
+
+    def world(self, i: int) -> _core.World:
+        """A copy of world ``i`` as it is now (for rendering or inspection)."""
+        return self._worlds.snapshot(i)
+
+    def render(self, world: int = 0) -> np.ndarray:
+        """An RGB frame of world ``world``."""
+        from xsycon_env import render
+
+        return render.frame(self.world(world))
+
+    def close(self) -> None:
+        pass
