@@ -81,13 +81,13 @@ def run_sweep(
     if progress is True:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=None, unit="run", desc=f"sweep {Path(path).name}")
+        bar = tqdm(total=None, unit="run", desc=f"sweep {Path(path).name}", mininterval=1.0)
 
         def callback(done: int, total: int) -> None:
             if bar.total != total:
                 bar.total = total
-            bar.n = done
-            bar.refresh()
+                bar.refresh()
+            bar.update(done - bar.n)  # update() honours mininterval; refresh() would redraw every run
 
     elif progress is False:
         callback = None

@@ -121,12 +121,13 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from xsycon_env import validate
 
     cfg = _config(args.config, args.set)
-    bar = tqdm(unit="run", desc="validate")
+    bar = tqdm(unit="run", desc="validate", mininterval=1.0)
 
     def progress(done: int, total: int) -> None:
-        bar.total = total
-        bar.n = done
-        bar.refresh()
+        if bar.total != total:
+            bar.total = total
+            bar.refresh()
+        bar.update(done - bar.n)
 
     try:
         rows = validate(
@@ -224,6 +225,16 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return evaluate_cli(args)
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from xsycon_env.paper import report
+
+    text = report(args.runs, args.reference)
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from xsycon_env.benchmark import main as bench
 
@@ -288,6 +299,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, metavar="DIR")
     sp.add_argument("--reference", metavar="FILE.csv", help="BehaviorSpace table to overlay")
     sp.set_defaults(func=cmd_figures)
+
+    sp = sub.add_parser("report", help="the paper's findings (F1-F4, beaconing, bound) from a sweep CSV")
+    sp.add_argument("runs", metavar="RUNS.csv")
+    sp.add_argument("--reference", metavar="FILE.csv", help="BehaviorSpace table to compare with")
+    sp.add_argument("--out", metavar="FILE.md")
+    sp.set_defaults(func=cmd_report)
 
     sp = sub.add_parser("train", help="train a shared PPO policy over all carriers")
     sp.add_argument("config", help="training config, e.g. configs/train/ppo_baseline.toml")

@@ -1,0 +1,144 @@
+"""Figures, snapshots, the findings report and the theory checks (SPEC 13)."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import xsycon_env as xs
+from xsycon_env.figures import make_figures, read_runs, snapshot
+from xsycon_env.paper import beacon_effect, bound_check, report
+from xsycon_env.theory import fit_decay_length, hydraulic_length, steady_profile, throughput_bound
+
+
+@pytest.fixture(scope="module")
+def small_sweep(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sweep")
+    spec = d / "sweep.toml"
+    spec.write_text(
+        "max_ticks = 800\n[sweep]\nseeds = 2\n[sweep.grid]\nnum_carriers = [10, 25]\np_new_de = [0.03, 0.06]\n"
+        "hazard = [0.15, 0.28]\nkappa = [0.5, 1.2]\nbeacon_bonus = [4.0, 0.0]\n"
+    )
+    out = d / "runs.csv"
+    xs.run_sweep(spec, out, jobs=2)
+    return out
+
+
+def _csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_figures_are_valid_pngs_with_the_right_data(small_sweep, tmp_path):
+    paths = make_figures(small_sweep, tmp_path)
+    assert len(paths) == 6
+    for p in paths:
+        with Image.open(p) as im:
+            im.verify()
+            assert im.format == "PNG"
+        assert p.with_suffix(".csv").exists()
+    runs = read_runs(small_sweep)
+    # The numbers behind the heat map are the means of the runs they name.
+    for row in _csv(tmp_path / "miss_rate_heatmap_kappa1.2.csv"):
+        sel = (
+            np.isclose(runs["num_carriers"], float(row["num_carriers"]))
+            & np.isclose(runs["p_new_de"], float(row["p_new_de"]))
+            & np.isclose(runs["hazard"], 0.15)
+            & np.isclose(runs["kappa"], 1.2)
+        )
+        assert float(row["miss_rate_mean"]) == pytest.approx(runs["miss_rate"][sel].mean())
+    phase = _csv(tmp_path / "phase_stability_kappa1.2.csv")
+    assert {float(r["hazard"]) for r in phase} == {0.15, 0.28}
+    for r in phase:
+        sel = (
+            np.isclose(runs["num_carriers"], float(r["num_carriers"]))
+            & np.isclose(runs["p_new_de"], float(r["p_new_de"]))
+            & np.isclose(runs["hazard"], float(r["hazard"]))
+            & np.isclose(runs["kappa"], 1.2)
+        )
+        assert float(r["stable_share"]) == pytest.approx((runs["miss_rate"][sel] < 0.15).mean())
+
+
+def test_figures_place_the_reference_beside_ours(small_sweep, tmp_path, reference_path):
+    paths = make_figures(small_sweep, tmp_path, reference=reference_path)
+    names = {p.name for p in paths}
+    assert "miss_rate_heatmap_kappa0.5.png" in names, "compared at a kappa the reference has"
+    sources = {r["source"] for r in _csv(tmp_path / "miss_rate_heatmap_kappa0.5.csv")}
+    assert sources == {"ours", "reference (NetLogo)"}
+    ref = read_runs(reference_path)
+    kappa = {r["source"]: r for r in _csv(tmp_path / "miss_rate_vs_kappa.csv") if r["kappa"] == "1.6"}
+    sel = (
+        np.isclose(ref["num_carriers"], 25)
+        & np.isclose(ref["hazard"], 0.15)
+        & np.isclose(ref["p_new_de"], 0.03)
+        & np.isclose(ref["kappa"], 1.6)
+    )
+    assert float(kappa["reference (NetLogo)"]["miss_rate_mean"]) == pytest.approx(ref["miss_rate"][sel].mean())
+
+
+def test_snapshot(tmp_path):
+    out = snapshot(xs.load_config(), 50, tmp_path / "snap.png", seed=2)
+    with Image.open(out) as im:
+        assert im.size[0] > 300
+
+
+def test_report_and_beacon_pairs(small_sweep):
+    text = report(small_sweep)
+    assert "Beaconing" in text and "F1" in text and "F4" in text and "Work-conservation" in text
+    runs = read_runs(small_sweep)
+    e = beacon_effect(runs)
+    assert e["pairs"] == len(runs["seed"]) // 2
+    on = np.isclose(runs["beacon_bonus"], 4.0)
+    # The paired mean difference equals the difference of the arms' means (same pairs).
+    assert e["mean_latency"][0] == pytest.approx(runs["mean_latency"][on].mean() - runs["mean_latency"][~on].mean())
+
+
+def test_work_conservation_bound_holds_on_every_run(small_sweep):
+    runs = read_runs(small_sweep)
+    check = bound_check(runs)
+    assert check["violations"] == 0 and 0 < check["max_ratio"] < 1
+    assert throughput_bound(25) == pytest.approx(25 / 89.5)
+
+
+def test_mean_required_time_is_89_5():
+    # E[B] = 60 + E[U{0..59}] = 89.5: check it on the demands of a long run.
+    sim = xs.Simulation(
+        xs.load_config(p_new_de=0.3, max_active_des=30, de_quota=0, max_ticks=6000), seed=3, record_events=True
+    )
+    sim.run()
+    b = sim.events()["required_time"]
+    assert b.min() >= 60 and b.max() <= 119
+    # sd of U{60..119} is 17.3; with n > 1000 the mean's sd is < 0.55: 4 sd tolerance.
+    assert len(b) > 1000 and abs(b.mean() - 89.5) < 2.2
+
+
+@pytest.mark.parametrize("diffusion", ["moore8", "vonneumann4"])
+def test_hydraulic_length_matches_theory(diffusion):
+    # Default rates: l is about 2 patches, so lattice effects are small but present; the
+    # fitted length of the K0 point-source profile agrees with sqrt(D / lambda) to 3%
+    # (measured: 0.7% moore8, 1.0% vonneumann4).
+    r, phi, _ = steady_profile(diffusion, 0.2, 0.02, 0.0, size=61, ticks=3000)
+    assert fit_decay_length(r, phi, 2, 20) == pytest.approx(hydraulic_length(0.2, 0.02, diffusion), rel=0.03)
+    # A longer length (d 0.8, decay 0.002: l = 10-12 patches) on a larger torus: 8%
+    # (measured 4.8% and 2.6%; torus images of the source add to the far profile).
+    r, phi, _ = steady_profile(diffusion, 0.8, 0.002, 0.0, size=121, ticks=4000)
+    assert fit_decay_length(r, phi, 2, 50) == pytest.approx(hydraulic_length(0.8, 0.002, diffusion), rel=0.08)
+
+
+def test_absolute_leak_cuts_the_profile_off():
+    r, free, _ = steady_profile("moore8", 0.2, 0.02, 0.0, size=61, ticks=3000)
+    r, leaky, _ = steady_profile("moore8", 0.2, 0.02, 0.01, size=61, ticks=3000)
+    assert np.all(leaky <= free + 1e-12)
+    cut = int(np.argmax(leaky == 0))
+    assert cut > 2 and np.all(leaky[cut:] == 0) and np.all(free[cut:] > 0)
+    # The cut-off lies where the leak-free field has fallen to about the leak's order.
+    assert 0.001 < free[cut] < 0.5
+
+
+def test_hydraulic_length_formula():
+    assert hydraulic_length(0.2, 0.02, "moore8") == pytest.approx(math.sqrt(0.075 / -math.log(0.98)))
+    assert hydraulic_length(0.2, 0.02, "vonneumann4") == pytest.approx(math.sqrt(0.05 / -math.log(0.98)))

@@ -1,0 +1,367 @@
+"""The paper's result figures from a sweep CSV (``xsycon figures``) and world snapshots
+(``xsycon snapshot``). Every figure also writes the numbers behind it as CSV."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+BASELINE = {"num_carriers": 25, "hazard": 0.15, "p_new_de": 0.03}
+PHASE_THRESHOLD = 0.15  # "stable": miss rate below this
+LN256 = math.log(256)
+
+
+def read_runs(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """A sweep CSV (ours) or a BehaviorSpace table (the reference) as column arrays."""
+    path = Path(path)
+    with open(path, newline="") as f:
+        first = f.readline()
+    if first.startswith('"BehaviorSpace'):
+        from xsycon_env import read_reference
+
+        return {k: np.asarray(v) for k, v in read_reference(path).items()}
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{path}: no runs")
+    out = {}
+    for k in rows[0]:
+        try:
+            out[k] = np.array([float(r[k]) for r in rows])
+        except ValueError:
+            out[k] = np.array([r[k] for r in rows])
+    return out
+
+
+def _select(runs: dict[str, np.ndarray], **where: float) -> np.ndarray:
+    mask = np.ones(len(runs["miss_rate"]), bool)
+    for k, v in where.items():
+        mask &= np.isclose(runs[k], v)
+    return mask
+
+
+def _values(runs: dict[str, np.ndarray], key: str) -> list[float]:
+    return sorted({float(x) for x in runs[key]})
+
+
+def _mean_ci(x: np.ndarray) -> tuple[float, float]:
+    if len(x) == 0:
+        return float("nan"), float("nan")
+    if len(x) == 1:
+        return float(x[0]), 0.0
+    from scipy import stats
+
+    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def _write_data(path: Path, header: list[str], rows: list[list[Any]]) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def miss_vs_kappa(ours, ref, out: Path) -> Path:
+    """F1: miss rate against kappa at the baseline slice (C 25, hazard 0.15, p_new_de 0.03)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    data = []
+    for label, runs, style in (("ours", ours, "o-"), ("reference (NetLogo)", ref, "s--")):
+        if runs is None:
+            continue
+        ks, ms, cs = [], [], []
+        for k in _values(runs, "kappa"):
+            sel = _select(runs, kappa=k, **BASELINE)
+            if sel.any():
+                m, c = _mean_ci(runs["miss_rate"][sel])
+                ks.append(k), ms.append(m), cs.append(c)
+                data.append([label, k, int(sel.sum()), m, c])
+        if ks:
+            ax.errorbar(ks, ms, yerr=cs, fmt=style, capsize=3, label=label)
+    ax.set(
+        xlabel="kappa (hazard penalty in U, dimensionless)",
+        ylabel="miss rate (missed / spawned)",
+        title="Miss rate vs kappa (C = 25, hazard 0.15, p_new_de 0.03)",
+    )
+    ax.legend(title="mean, 95% CI over seeds")
+    ax.grid(alpha=0.3)
+    return _save(fig, out / "miss_rate_vs_kappa.png", data, ["source", "kappa", "runs", "miss_rate_mean", "ci95"])
+
+
+def _grid(runs, value_fn, cs, ps, **where) -> np.ndarray:
+    z = np.full((len(cs), len(ps)), np.nan)
+    for i, c in enumerate(cs):
+        for j, p in enumerate(ps):
+            sel = _select(runs, num_carriers=c, p_new_de=p, **where)
+            if sel.any():
+                z[i, j] = value_fn(runs["miss_rate"][sel])
+    return z
+
+
+def miss_heatmap(ours, ref, out: Path, kappa: float = 1.2, hazard: float = 0.15) -> Path:
+    """Mean miss rate over (C, p_new_de) at one hazard and kappa; the reference beside it."""
+    plt = _plt()
+    cs, ps = _values(ours, "num_carriers"), _values(ours, "p_new_de")
+    panels = [("ours", ours)]
+    if ref is not None and _select(ref, kappa=kappa, hazard=hazard).any():
+        panels.append(("reference (NetLogo)", ref))
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
+    data = []
+    zs = [_grid(r, np.mean, cs, ps, kappa=kappa, hazard=hazard) for _, r in panels]
+    vmax = np.nanmax([np.nanmax(z) for z in zs]) if any(np.isfinite(z).any() for z in zs) else 1.0
+    for ax, (label, _), z in zip(axes[0], panels, zs):
+        im = ax.imshow(z, origin="lower", cmap="magma_r", vmin=0, vmax=vmax, aspect="auto")
+        ax.set_xticks(range(len(ps)), [f"{p:g}" for p in ps])
+        ax.set_yticks(range(len(cs)), [f"{c:g}" for c in cs])
+        for i in range(len(cs)):
+            for j in range(len(ps)):
+                if np.isfinite(z[i, j]):
+                    ax.text(
+                        j,
+                        i,
+                        f"{z[i, j]:.3f}",
+                        ha="center",
+                        va="center",
+                        fontsize=8,
+                        color="white" if z[i, j] > vmax / 2 else "black",
+                    )
+                    data.append([label, cs[i], ps[j], z[i, j]])
+        ax.set(xlabel="p_new_de (demand arrivals per tick)", ylabel="C (carriers)", title=label)
+        fig.colorbar(im, ax=ax, label="mean miss rate")
+    fig.suptitle(f"Mean miss rate over (C, p_new_de), hazard {hazard}, kappa {kappa}")
+    fig.tight_layout()
+    name = f"miss_rate_heatmap_kappa{kappa:g}.png"
+    return _save(fig, out / name, data, ["source", "num_carriers", "p_new_de", "miss_rate_mean"])
+
+
+def throughput_vs_arrival(ours, ref, out: Path, kappa: float = 1.2, hazard: float = 0.15) -> Path:
+    """F2/F3: throughput against arrival rate, one line per carrier count."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    data = []
+    colours = plt.get_cmap("viridis")
+    cs = _values(ours, "num_carriers")
+    for label, runs, style in (("ours", ours, "-o"), ("reference", ref, "--s")):
+        if runs is None or not _select(runs, kappa=kappa, hazard=hazard).any():
+            continue
+        for i, c in enumerate(cs):
+            xs, ys, es = [], [], []
+            for p in _values(runs, "p_new_de"):
+                sel = _select(runs, num_carriers=c, p_new_de=p, kappa=kappa, hazard=hazard)
+                if sel.any():
+                    m, e = _mean_ci(runs["service_throughput"][sel])
+                    xs.append(p), ys.append(m), es.append(e)
+                    data.append([label, c, p, m, e])
+            if xs:
+                ax.errorbar(
+                    xs,
+                    ys,
+                    yerr=es,
+                    fmt=style,
+                    capsize=2,
+                    color=colours(i / max(1, len(cs) - 1)),
+                    label=f"C = {c:g} ({label})",
+                )
+    ps = np.array(_values(ours, "p_new_de"))
+    ax.plot(ps, ps, ":", color="grey", label="arrival rate (all served)")
+    ax.set(
+        xlabel="p_new_de (demand arrivals per tick)",
+        ylabel="service throughput (served per tick)",
+        title=f"Throughput vs arrival rate (hazard {hazard}, kappa {kappa})",
+    )
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(
+        fig,
+        out / f"throughput_vs_arrival_kappa{kappa:g}.png",
+        data,
+        ["source", "num_carriers", "p_new_de", "throughput_mean", "ci95"],
+    )
+
+
+def energy_vs_miss(ours, ref, out: Path) -> Path:
+    """Energy per task against miss rate over all runs (hexbin); the reference beside it."""
+    plt = _plt()
+    panels = [("ours", ours)] + ([("reference (NetLogo)", ref)] if ref is not None else [])
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.4 * len(panels), 4.2), squeeze=False, sharey=True)
+    data = []
+    for ax, (label, runs) in zip(axes[0], panels):
+        hb = ax.hexbin(runs["miss_rate"], runs["energy_per_task"], gridsize=25, cmap="viridis", mincnt=1, bins="log")
+        ax.set(
+            xlabel="miss rate (missed / spawned)",
+            ylabel="energy per task (unit moves per served demand)",
+            title=f"{label}: {len(runs['miss_rate'])} runs",
+        )
+        fig.colorbar(hb, ax=ax, label="runs per cell")
+        data.append(
+            [label, len(runs["miss_rate"]), float(np.corrcoef(runs["miss_rate"], runs["energy_per_task"])[0, 1])]
+        )
+    fig.suptitle("Energy per task vs miss rate, all runs")
+    fig.tight_layout()
+    return _save(fig, out / "energy_vs_miss_hexbin.png", data, ["source", "runs", "pearson_r"])
+
+
+def phase_stability(ours, ref, out: Path, kappa: float = 1.2) -> Path:
+    """F4: share of seeds with miss rate < 0.15 over (C, p_new_de), one panel per hazard."""
+    plt = _plt()
+    hs, cs, ps = _values(ours, "hazard"), _values(ours, "num_carriers"), _values(ours, "p_new_de")
+    sources = [("ours", ours)]
+    if ref is not None and _select(ref, kappa=kappa).any():
+        sources.append(("reference", ref))
+    fig, axes = plt.subplots(
+        len(sources), len(hs), figsize=(3.3 * len(hs) + 1, 3.4 * len(sources)), squeeze=False, layout="constrained"
+    )
+    data = []
+    stable = lambda m: float((m < PHASE_THRESHOLD).mean())  # noqa: E731
+    im = None
+    for r, (label, runs) in enumerate(sources):
+        for j, h in enumerate(hs):
+            ax = axes[r, j]
+            z = _grid(runs, stable, cs, ps, kappa=kappa, hazard=h)
+            im = ax.imshow(z, origin="lower", cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+            ax.set_xticks(range(len(ps)), [f"{p:g}" for p in ps], fontsize=7)
+            ax.set_yticks(range(len(cs)), [f"{c:g}" for c in cs], fontsize=7)
+            ax.set_title(f"{label}, hazard {h:g}", fontsize=9)
+            ax.set_xlabel("p_new_de (per tick)", fontsize=8)
+            if j == 0:
+                ax.set_ylabel("C (carriers)", fontsize=8)
+            for a in range(len(cs)):
+                for b in range(len(ps)):
+                    if np.isfinite(z[a, b]):
+                        data.append([label, h, cs[a], ps[b], z[a, b]])
+    fig.colorbar(im, ax=axes, label=f"share of seeds with miss rate < {PHASE_THRESHOLD}")
+    fig.suptitle(f"Phase stability, kappa {kappa}")
+    return _save(
+        fig,
+        out / f"phase_stability_kappa{kappa:g}.png",
+        data,
+        ["source", "hazard", "num_carriers", "p_new_de", "stable_share"],
+    )
+
+
+def entropy_histogram(ours, ref, out: Path) -> Path:
+    """Coverage entropy over all runs, with the ln 256 bound."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    bins = np.linspace(min(ours["coverage_entropy"].min(), 3.5), LN256 + 0.05, 40)
+    data = []
+    for label, runs, kw in (
+        ("ours", ours, {"alpha": 0.6}),
+        ("reference (NetLogo)", ref, {"histtype": "step", "lw": 2}),
+    ):
+        if runs is None:
+            continue
+        counts, _, _ = ax.hist(runs["coverage_entropy"], bins=bins, density=True, label=label, **kw)
+        data.append(
+            [
+                label,
+                len(runs["coverage_entropy"]),
+                float(runs["coverage_entropy"].mean()),
+                float(runs["coverage_entropy"].max()),
+            ]
+        )
+    ax.axvline(LN256, color="k", ls="--", label=f"ln 256 = {LN256:.3f} (uniform coverage)")
+    ax.set(
+        xlabel="coverage entropy (nats, 16 x 16 bins)", ylabel="density (runs)", title="Coverage entropy of all runs"
+    )
+    ax.legend()
+    return _save(fig, out / "coverage_entropy_hist.png", data, ["source", "runs", "mean", "max"])
+
+
+def _save(fig, path: Path, data: list[list[Any]], header: list[str]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    _plt().close(fig)
+    _write_data(path.with_suffix(".csv"), header, data)
+    return path
+
+
+def make_figures(
+    runs_csv: str | os.PathLike[str], out_dir: str | os.PathLike[str], reference: str | os.PathLike[str] | None = None
+) -> list[Path]:
+    """Every figure of the paper's results from a sweep CSV (and a reference to compare)."""
+    from tqdm.auto import tqdm
+
+    ours = read_runs(runs_csv)
+    ref = read_runs(reference) if reference else None
+    out = Path(out_dir)
+    jobs = [
+        lambda: miss_vs_kappa(ours, ref, out),
+        lambda: miss_heatmap(ours, ref, out),
+        lambda: throughput_vs_arrival(ours, ref, out),
+        lambda: energy_vs_miss(ours, ref, out),
+        lambda: phase_stability(ours, ref, out),
+        lambda: entropy_histogram(ours, ref, out),
+    ]
+    if ref is not None:
+        # The reference table has no runs at kappa 1.2; compare at the kappas it has.
+        for k in _values(ref, "kappa"):
+            if _select(ours, kappa=k).any() and not np.isclose(k, 1.2):
+                jobs += [
+                    lambda k=k: miss_heatmap(ours, ref, out, kappa=k),
+                    lambda k=k: throughput_vs_arrival(ours, ref, out, kappa=k),
+                    lambda k=k: phase_stability(ours, ref, out, kappa=k),
+                ]
+    return [job() for job in tqdm(jobs, desc="figures", unit="figure")]
+
+
+def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1) -> Path:
+    """The world at ``tick`` (phi_de heat, blocked cells, carriers, demands by state)."""
+    from xsycon_env import Simulation
+
+    plt = _plt()
+    sim = Simulation(config, seed=seed)
+    sim.step(tick)
+    phi, blocked = sim.phi_de, sim.blocked
+    h, w = phi.shape
+    ext = (-(w // 2) - 0.5, w - w // 2 - 0.5, -(h // 2) - 0.5, h - h // 2 - 0.5)
+    fig, ax = plt.subplots(figsize=(6.6, 5.6))
+    im = ax.imshow(np.log1p(phi), origin="lower", extent=ext, cmap="inferno")
+    fig.colorbar(im, ax=ax, label="log(1 + phi_de)")
+    ax.imshow(np.where(blocked, 1.0, np.nan), origin="lower", extent=ext, cmap="Greys", vmin=0, vmax=1.4, alpha=0.9)
+    d = sim.demands
+    first = d["t_first"] >= 0
+    ax.scatter(
+        d["pxcor"][~first],
+        d["pycor"][~first],
+        marker="s",
+        s=70,
+        facecolors="none",
+        edgecolors="red",
+        linewidths=2,
+        label="demand, no contact yet",
+    )
+    ax.scatter(
+        d["pxcor"][first],
+        d["pycor"][first],
+        marker="s",
+        s=70,
+        facecolors="none",
+        edgecolors="gold",
+        linewidths=2,
+        label="demand, beacon on",
+    )
+    c = sim.carriers
+    ax.scatter(c[:, 0], c[:, 1], s=14, c="cyan", edgecolors="k", linewidths=0.3, label="carrier")
+    ax.plot([], [], "s", color="#bbbbbb", label="blocked cell")
+    ax.set(xlabel="pxcor (patches)", ylabel="pycor (patches)", title=f"World at tick {sim.ticks} (seed {seed})")
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return out
