@@ -137,11 +137,52 @@ def train(
     seconds = time.perf_counter() - t0
     path = out / "model.zip"
     model.save(path)
+    try:
+        learning_curve(out)
+    except ValueError:
+        pass  # too short a run to have finished an episode
     (out / "timing.toml").write_text(
         f"agent_steps = {model.num_timesteps}\nwall_seconds = {seconds:.1f}\n"
         f"agent_steps_per_second = {model.num_timesteps / seconds:.0f}\n"
     )
     return path
+
+
+def learning_curve(run_dir: str | Path, up_to: int | None = None) -> Path:
+    """Plot a run's progress.csv: the episodes' miss rate and time in system, and the mean
+    episode return, against agent-steps (the title gives the wall time)."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run_dir = Path(run_dir)
+    with open(run_dir / "progress.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("episode/miss_rate")]
+    if up_to is not None:
+        rows = [r for r in rows if float(r["time/total_timesteps"]) <= up_to]
+    if not rows:
+        raise ValueError(f"{run_dir}/progress.csv: no finished episodes logged yet")
+    steps = [float(r["time/total_timesteps"]) / 1e6 for r in rows]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    series = [
+        ("episode/miss_rate", "miss rate (missed / spawned)"),
+        ("episode/mean_latency", "time in system (ticks)"),
+        ("rollout/ep_rew_mean", "episode return per carrier"),
+    ]
+    for ax, (key, label) in zip(axes, series):
+        ax.plot(steps, [float(r[key]) if r.get(key) else float("nan") for r in rows], "o-")
+        ax.set(xlabel="agent-steps (millions)", ylabel=label)
+        ax.grid(alpha=0.3)
+    minutes = float(rows[-1]["time/time_elapsed"]) / 60
+    fig.suptitle(f"PPO learning curve ({run_dir.name}): {steps[-1]:.0f}M agent-steps in {minutes:.1f} min of training")
+    fig.tight_layout()
+    out = run_dir / "learning_curve.png"
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,18 +8,18 @@ use crate::sim::Summary;
 use std::ops::ControlFlow;
 use std::path::Path;
 
-/// Metrics compared: the run length (`[step]`) and SPEC 10's eight metrics.
-pub const COMPARED: [&str; 9] = [
-    "ticks",
-    "service_throughput",
-    "miss_rate",
-    "mean_ttfr",
-    "mean_latency",
-    "energy_per_task",
-    "coverage_entropy",
-    "field_mean",
-    "field_var",
-];
+/// Metrics compared: the run length (`[step]`), then SPEC 10's eight metrics in the
+/// order of [`Summary::METRICS`].
+pub const COMPARED: [&str; 9] = {
+    let mut names = ["ticks"; 9];
+    let mut i = 0;
+    while i < Summary::METRICS.len() {
+        names[i + 1] = Summary::METRICS[i];
+        i += 1;
+    }
+    names
+};
+/// The reference table's column for each of [`COMPARED`].
 const REF_COLUMNS: [&str; 9] = [
     "[step]",
     "service-throughput",

@@ -494,6 +494,11 @@ impl Simulation {
         }
         let patch = patch.expect("a free patch was chosen");
         let required_time = self.cfg.required_time_base + self.rng.random_range(0..self.cfg.required_time_spread);
+        self.push_demand(patch, required_time);
+    }
+
+    /// Add a demand at `patch` now (SPEC 5.1 after the patch and work are drawn).
+    fn push_demand(&mut self, patch: usize, required_time: u32) -> usize {
         let (pxcor, pycor) = self.torus.coords(patch);
         self.demands.push(Demand {
             id: self.next_demand_id,
@@ -510,6 +515,7 @@ impl Simulation {
         self.has_demand[patch] = true;
         self.next_demand_id += 1;
         self.spawned += 1;
+        self.demands.len() - 1
     }
 
     fn update_urgency(&mut self) {

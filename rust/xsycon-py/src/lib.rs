@@ -599,7 +599,11 @@ impl PyVecWorlds {
 
     /// A copy of world `world` as it is now (to render or inspect it).
     fn snapshot(&self, world: usize) -> PyResult<PyWorld> {
-        let w = self.worlds.worlds().get(world).ok_or_else(|| PyValueError::new_err(format!("world {world} out of range")))?;
+        let w = self
+            .worlds
+            .worlds()
+            .get(world)
+            .ok_or_else(|| PyValueError::new_err(format!("world {world} out of range")))?;
         Ok(PyWorld { world: w.clone() })
     }
 

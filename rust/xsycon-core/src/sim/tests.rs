@@ -37,22 +37,7 @@ fn set_blocked(sim: &mut Simulation, px: i32, py: i32) {
 
 fn add_demand(sim: &mut Simulation, px: i32, py: i32, required: u32) -> usize {
     let patch = sim.torus.index(px, py);
-    sim.demands.push(Demand {
-        id: sim.next_demand_id,
-        patch: patch as u32,
-        pxcor: px,
-        pycor: py,
-        t_create: sim.ticks,
-        t_first: -1,
-        required_time: required,
-        remaining: required as f64,
-        urgency: 0.0,
-        beacon: false,
-    });
-    sim.has_demand[patch] = true;
-    sim.next_demand_id += 1;
-    sim.spawned += 1;
-    sim.demands.len() - 1
+    sim.push_demand(patch, required)
 }
 
 fn close(a: f64, b: f64) -> bool {
