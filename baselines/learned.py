@@ -32,11 +32,14 @@ class LearnedPolicy:
             self.model.set_random_seed(seed)
         self.deterministic = deterministic
         self.observation: dict[str, Any] | None = None
-        env_toml = self.path.parent / "env.toml"
-        if env_toml.exists():
-            from xsycon_env import Config
+        # The env config saved by `xsycon train`: beside the model, or one level up for
+        # a checkpoint in checkpoints/.
+        for env_toml in (self.path.parent / "env.toml", self.path.parent.parent / "env.toml"):
+            if env_toml.exists():
+                from xsycon_env import Config
 
-            self.observation = Config.from_toml(env_toml.read_text()).observation
+                self.observation = Config.from_toml(env_toml.read_text()).observation
+                break
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         actions, _ = self.model.predict(np.asarray(obs), deterministic=self.deterministic)

@@ -225,6 +225,15 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return evaluate_cli(args)
 
 
+def cmd_theory(args: argparse.Namespace) -> int:
+    from xsycon_env.theory import profile_report
+
+    path, table = profile_report(args.out)
+    print(table)
+    print(f"wrote {path}")
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from xsycon_env.paper import report
 
@@ -238,6 +247,9 @@ def cmd_report(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from xsycon_env.benchmark import main as bench
 
+    unknown = set(args.which) - {"env", "vec"}
+    if unknown:
+        raise SystemExit(f"xsycon bench: unknown benchmark(s) {sorted(unknown)}; expected env, vec")
     bench(args.which)
     return 0
 
@@ -279,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("render", help="an animation of an episode (.gif or .mp4)")
     config_args(sp)
-    sp.add_argument("--policy", choices=["greedy", "random"], default="greedy")
+    sp.add_argument("--policy", default="greedy", help="greedy, random, or a model .zip from xsycon train")
     sp.add_argument("--out", required=True, metavar="FILE.gif")
     sp.add_argument("--seed", type=int, default=1)
     sp.add_argument("--frames", type=int, default=300, help="frames at most")
@@ -299,6 +311,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, metavar="DIR")
     sp.add_argument("--reference", metavar="FILE.csv", help="BehaviorSpace table to overlay")
     sp.set_defaults(func=cmd_figures)
+
+    sp = sub.add_parser("theory", help="the field's decay length vs sqrt(D / lambda), with a figure")
+    sp.add_argument("--out", required=True, metavar="DIR")
+    sp.set_defaults(func=cmd_theory)
 
     sp = sub.add_parser("report", help="the paper's findings (F1-F4, beaconing, bound) from a sweep CSV")
     sp.add_argument("runs", metavar="RUNS.csv")
@@ -323,7 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_eval)
 
     sp = sub.add_parser("bench", help="throughput of the ParallelEnv and the VecEnv (prints numbers)")
-    sp.add_argument("which", nargs="*", choices=["env", "vec"], help="default: both")
+    sp.add_argument("which", nargs="*", help="env, vec (default: both)")
     sp.set_defaults(func=cmd_bench)
     return p
 

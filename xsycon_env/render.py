@@ -147,19 +147,22 @@ def render_episode(
     every: int = 2,
     fps: int = 15,
 ) -> Path:
-    """Run one episode of ``xsycon_v0`` with the ``greedy`` or ``random`` policy and write
-    every ``every``-th tick (``max_frames`` frames at most) as an animation."""
+    """Run one episode of ``xsycon_v0`` with ``policy`` (``greedy``, ``random`` or a saved
+    model) and write every ``every``-th tick (``max_frames`` frames at most) as an animation."""
     from tqdm.auto import tqdm
 
     from baselines import make_policy
     from xsycon_env.xsycon_v0 import parallel_env
 
+    pol = make_policy(policy, config, seed=seed)
+    observation = getattr(pol, "observation", None)
+    if observation is not None:
+        config = config.replace(observation=observation)  # a learned model's own inputs
     env = parallel_env(config, render_mode="rgb_array")
-    pol = make_policy(policy, env.config, seed=seed)
     obs, _ = env.reset(seed=seed)
     frames = [env.render()]
     tick = 0
-    with tqdm(total=max_frames, unit="frame", desc=f"render {policy}") as bar:
+    with tqdm(total=max_frames, unit="frame", desc=f"render {Path(policy).stem}", mininterval=0.5) as bar:
         while env.agents and len(frames) < max_frames:
             obs, _, _, _, _ = env.step(pol.act_dict(obs))
             tick += 1

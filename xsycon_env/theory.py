@@ -86,3 +86,52 @@ def fit_decay_length(r: np.ndarray, phi: np.ndarray, r_min: float = 2, r_max: fl
 def throughput_bound(num_carriers: float, service_rate: float = 1.0, mean_required_time: float = 89.5) -> float:
     """Work conservation: sustained throughput <= C service_rate / E[B] (SPEC 13)."""
     return num_carriers * service_rate / mean_required_time
+
+
+def profile_report(out_dir: str, size: int = 61, ticks: int = 3000) -> tuple[str, str]:
+    """The steady profile of one source for both diffusion variants at SPEC's rates,
+    against the theory (K0 with l = sqrt(D / lambda)), and with the absolute leak; writes
+    ``hydraulic_length.png`` into ``out_dir`` and returns (its path, a Markdown table)."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy.special import k0
+
+    rows = ["| diffusion | d | decay | l theory | l fitted | relative error |", "|---|---|---|---|---|---|"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, diffusion in zip(axes, ("moore8", "vonneumann4")):
+        r, phi, _ = steady_profile(diffusion, 0.2, 0.02, 0.0, size, ticks)
+        _, leaky, _ = steady_profile(diffusion, 0.2, 0.02, 0.01, size, ticks)
+        lt = hydraulic_length(0.2, 0.02, diffusion)
+        lf = fit_decay_length(r, phi, 2, 20)
+        rows.append(f"| {diffusion} | 0.2 | 0.02 | {lt:.3f} | {lf:.3f} | {lf / lt - 1:+.1%} |")
+        rr = np.linspace(0.6, r.max(), 200)
+        scale = phi[3] / k0(3 / lt)  # the theory curve is pinned to the profile at r = 3
+        ax.semilogy(r, phi, "o", label="steady phi_de, no leak (simulated)")
+        ax.semilogy(r[leaky > 0], leaky[leaky > 0], "s", mfc="none", label="with leak_de = 0.01 (simulated)")
+        ax.semilogy(rr, scale * k0(rr / lt), "-", label=f"theory: A K0(r / l), l = {lt:.2f}")
+        cut = int(np.argmax(leaky == 0))
+        ax.axvline(cut, color="grey", ls=":", label=f"leak cut-off: phi_de = 0 from r = {cut}")
+        ax.set(
+            xlabel="distance from the source r (patches)",
+            ylabel="phi_de (log scale)",
+            title=f"{diffusion}: d = 0.2, decay = 0.02",
+            ylim=(1e-8, phi.max() * 2),
+        )
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3, which="both")
+    for diffusion in ("moore8", "vonneumann4"):
+        r, phi, _ = steady_profile(diffusion, 0.8, 0.002, 0.0, 121, 4000)
+        lt, lf = hydraulic_length(0.8, 0.002, diffusion), fit_decay_length(r, phi, 2, 50)
+        rows.append(f"| {diffusion} | 0.8 | 0.002 | {lt:.3f} | {lf:.3f} | {lf / lt - 1:+.1%} |")
+    fig.suptitle("Steady demand field around one fixed source: simulation vs continuum theory")
+    fig.tight_layout()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "hydraulic_length.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return str(path), "\n".join(rows) + "\n"

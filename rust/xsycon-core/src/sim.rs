@@ -233,7 +233,7 @@ struct Tally {
 #[derive(Debug, Clone)]
 pub struct Simulation {
     cfg: Config,
-    torus: Torus,
+    torus: std::sync::Arc<Torus>,
     rng: SimRng,
     ticks: u32,
     phi_de: Vec<f64>,
@@ -280,7 +280,7 @@ impl Simulation {
     /// urgency and field update. `record_events` keeps the per-demand log.
     pub fn new(cfg: Config, seed: u64, record_events: bool) -> Result<Simulation> {
         cfg.validate()?;
-        let torus = Torus::new(cfg.world_width as usize, cfg.world_height as usize);
+        let torus = Torus::shared(cfg.world_width as usize, cfg.world_height as usize);
         let n = torus.num_patches();
         let c = cfg.num_carriers as usize;
         let coverage_bin = (0..n)

@@ -47,6 +47,17 @@ fn wrap_index(v: i32, n: i32) -> usize {
 pub const DIRECTIONS: [(i32, i32); 4] = [(0, 1), (1, 0), (0, -1), (-1, 0)];
 
 impl Torus {
+    /// The torus of this size, shared: its lookup tables (about 56 KB at 33 x 33) are
+    /// built once per size and process, so a batch of worlds keeps one copy in cache
+    /// instead of one per world.
+    pub fn shared(width: usize, height: usize) -> std::sync::Arc<Torus> {
+        use std::collections::HashMap;
+        use std::sync::{Arc, Mutex, OnceLock};
+        static CACHE: OnceLock<Mutex<HashMap<(usize, usize), Arc<Torus>>>> = OnceLock::new();
+        let mut cache = CACHE.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
+        cache.entry((width, height)).or_insert_with(|| Arc::new(Torus::new(width, height))).clone()
+    }
+
     pub fn new(width: usize, height: usize) -> Torus {
         // NetLogo centres odd sizes on 0 (-16..16 for 33); an even size gets the extra
         // patch on the negative side (-2..1 for 4).
