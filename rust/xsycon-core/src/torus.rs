@@ -53,7 +53,8 @@ impl Torus {
     pub fn shared(width: usize, height: usize) -> std::sync::Arc<Torus> {
         use std::collections::HashMap;
         use std::sync::{Arc, Mutex, OnceLock};
-        static CACHE: OnceLock<Mutex<HashMap<(usize, usize), Arc<Torus>>>> = OnceLock::new();
+        type Cache = Mutex<HashMap<(usize, usize), Arc<Torus>>>;
+        static CACHE: OnceLock<Cache> = OnceLock::new();
         let mut cache = CACHE.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
         cache.entry((width, height)).or_insert_with(|| Arc::new(Torus::new(width, height))).clone()
     }
