@@ -268,6 +268,12 @@ impl Config {
             self.required_time_base,
             "required_time_base + required_time_spread >= 2 (a demand needs some work)",
         )?;
+        check(
+            self.required_time_base.checked_add(self.required_time_spread).is_some(),
+            "required_time_spread",
+            self.required_time_spread,
+            "required_time_base + required_time_spread <= 4294967295",
+        )?;
         check(self.num_carriers >= 1, "num_carriers", self.num_carriers, "at least 1")?;
         check(self.max_ticks >= 1, "max_ticks", self.max_ticks, "at least 1")?;
         // Carriers are placed at least 1.0 apart on free patches; with the initial
@@ -343,6 +349,7 @@ mod tests {
         assert!(err_of("service_radius = -1.0").contains("service_radius"));
         assert!(err_of("num_carriers = 5000").contains("num_carriers"));
         assert!(err_of("[reward]\nteam = 3").contains("reward.team"));
+        assert!(err_of("required_time_base = 4294967295").contains("required_time_spread"));
     }
 
     #[test]
