@@ -6,8 +6,51 @@
 
 use crate::config::Diffusion;
 
-/// phi_de's pointwise decay (SPEC 4.1-4.2): `v = max(0, v (1 - decay) - leak)`.
-pub fn decay_demand(v: &mut [f64], keep: f64, leak: f64) {
+/// Define `pub fn $name` that runs `$body_fn` compiled for AVX2 when the CPU has it and
+/// for baseline x86-64 (SSE2) otherwise. The two compile the same element-wise IEEE
+/// operations in the same order (no FMA contraction), so their results are bit for bit
+/// the same; AVX2 only does four f64 lanes at a time instead of two.
+macro_rules! simd_dispatch {
+    ($(#[$doc:meta])* $name:ident, $avx2:ident, $body_fn:ident, ($($arg:ident : $ty:ty),*) $(-> $ret:ty)?) => {
+        $(#[$doc])*
+        pub fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2, checked just above.
+                return unsafe { $avx2($($arg),*) };
+            }
+            $body_fn($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        unsafe fn $avx2($($arg: $ty),*) $(-> $ret)? {
+            $body_fn($($arg),*)
+        }
+    };
+}
+
+simd_dispatch!(
+    /// phi_de's pointwise decay (SPEC 4.1-4.2): `v = max(0, v (1 - decay) - leak)`.
+    decay_demand, decay_demand_avx2, decay_demand_body, (v: &mut [f64], keep: f64, leak: f64)
+);
+simd_dispatch!(
+    /// phi_hz's pointwise decay and reseed (SPEC 4.1, 4.3): `v = v (1 - decay)`, then
+    /// `v = hz_source` on blocked patches.
+    decay_hazard, decay_hazard_avx2, decay_hazard_body, (v: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64)
+);
+simd_dispatch!(
+    /// Diffuse field `v` (row-major, `width` columns) in place with share `d` (SPEC 4.5);
+    /// see [`diffuse_body`].
+    diffuse, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
+);
+simd_dispatch!(
+    /// Sum and sum of squares of `v`; see [`sum_and_sumsq_body`].
+    sum_and_sumsq, sum_and_sumsq_avx2, sum_and_sumsq_body, (v: &[f64]) -> (f64, f64)
+);
+
+#[inline(always)]
+fn decay_demand_body(v: &mut [f64], keep: f64, leak: f64) {
     if leak > 0.0 {
         for x in v {
             let y = *x * keep - leak;
@@ -21,9 +64,8 @@ pub fn decay_demand(v: &mut [f64], keep: f64, leak: f64) {
     }
 }
 
-/// phi_hz's pointwise decay and reseed (SPEC 4.1, 4.3): `v = v (1 - decay)`, then
-/// `v = hz_source` on blocked patches.
-pub fn decay_hazard(v: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64) {
+#[inline(always)]
+fn decay_hazard_body(v: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64) {
     for (x, &b) in v.iter_mut().zip(blocked) {
         *x = if b { hz_source } else { *x * keep };
     }
@@ -49,7 +91,8 @@ impl DiffusionScratch {
 /// horizontal then a vertical 3-sum. vonneumann4: new = (1 - d) a + d/4 (N + E + S + W).
 /// Each step is one flat pass: with 33-wide rows, fusing decay, reseed and statistics
 /// into per-row loops measured slower (more loop overhead than memory traffic saved).
-pub fn diffuse(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch) {
+#[inline(always)]
+fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch) {
     let height = v.len() / width;
     let rows = &mut scratch.rows;
     match kind {
@@ -83,6 +126,7 @@ pub fn diffuse(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &m
     }
 }
 
+#[inline(always)]
 fn row_sums(v: &[f64], out: &mut [f64], width: usize, include_centre: bool) {
     let c = if include_centre { 1.0 } else { 0.0 };
     for (src, dst) in v.chunks_exact(width).zip(out.chunks_exact_mut(width)) {
@@ -94,8 +138,10 @@ fn row_sums(v: &[f64], out: &mut [f64], width: usize, include_centre: bool) {
     }
 }
 
-/// Sum and sum of squares of `v`, with independent partial sums so the loop vectorises.
-pub fn sum_and_sumsq(v: &[f64]) -> (f64, f64) {
+/// Sum and sum of squares of `v`, with independent partial sums so the loop vectorises
+/// (lane k sums elements k, k + 8, ...: the same order whatever the vector width).
+#[inline(always)]
+fn sum_and_sumsq_body(v: &[f64]) -> (f64, f64) {
     const LANES: usize = 8;
     let (mut s, mut q) = ([0.0f64; LANES], [0.0f64; LANES]);
     let chunks = v.chunks_exact(LANES);
@@ -179,6 +225,28 @@ mod tests {
         diffuse(&mut v, 9, 0.5, Diffusion::Vonneumann4, &mut s);
         assert!((v[t.index(0, 1)] - 1.0).abs() < 1e-12);
         assert_eq!(v[t.index(1, 1)], 0.0);
+    }
+
+    #[test]
+    fn simd_paths_are_bit_identical() {
+        let t = Torus::new(33, 33);
+        let blocked: Vec<bool> = (0..t.num_patches()).map(|i| i % 7 == 0).collect();
+        for kind in [Diffusion::Moore8, Diffusion::Vonneumann4] {
+            let mut a = pseudo_random_field(t.num_patches());
+            let mut b = a.clone();
+            let (mut sa, mut sb) = (DiffusionScratch::new(a.len()), DiffusionScratch::new(a.len()));
+            for _ in 0..50 {
+                decay_demand(&mut a, 0.98, 0.01);
+                decay_demand_body(&mut b, 0.98, 0.01);
+                decay_hazard(&mut a, 0.99, &blocked, 12.0);
+                decay_hazard_body(&mut b, 0.99, &blocked, 12.0);
+                diffuse(&mut a, 33, 0.2, kind, &mut sa);
+                diffuse_body(&mut b, 33, 0.2, kind, &mut sb);
+            }
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "{kind:?}");
+            let (x, y) = (sum_and_sumsq(&a), sum_and_sumsq_body(&b));
+            assert_eq!((x.0.to_bits(), x.1.to_bits()), (y.0.to_bits(), y.1.to_bits()));
+        }
     }
 
     #[test]
