@@ -93,29 +93,35 @@ impl DiffusionScratch {
 /// into per-row loops measured slower (more loop overhead than memory traffic saved).
 #[inline(always)]
 fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch) {
-    let height = v.len() / width;
+    let (w, n) = (width, v.len());
+    let h = n / w;
     let rows = &mut scratch.rows;
     match kind {
         Diffusion::Moore8 => {
-            row_sums(v, rows, width, true);
+            row_sums(v, rows, w, true);
             let (keep, share) = (1.0 - d - d / 8.0, d / 8.0);
-            for y in 0..height {
-                let up = &rows[((y + height - 1) % height) * width..][..width];
-                let mid = &rows[y * width..][..width];
-                let down = &rows[((y + 1) % height) * width..][..width];
-                let cur = &mut v[y * width..][..width];
-                for x in 0..width {
-                    cur[x] = keep * cur[x] + share * (up[x] + mid[x] + down[x]);
+            // Interior rows as one flat loop (rows of 33 would each end in a scalar
+            // remainder); then the first and last rows, whose vertical neighbours wrap.
+            let combine = |c: f64, up: f64, mid: f64, down: f64| keep * c + share * (up + mid + down);
+            let cur = &mut v[w..n - w];
+            let (up, mid, down) = (&rows[..n - 2 * w], &rows[w..n - w], &rows[2 * w..]);
+            for (((c, u), m), dn) in cur.iter_mut().zip(up).zip(mid).zip(down) {
+                *c = combine(*c, *u, *m, *dn);
+            }
+            // Heights are at least 3 (config validation), so these rows are distinct.
+            for (y, up_y, down_y) in [(0, h - 1, 1), (h - 1, h - 2, 0)] {
+                for x in 0..w {
+                    v[y * w + x] = combine(v[y * w + x], rows[up_y * w + x], rows[y * w + x], rows[down_y * w + x]);
                 }
             }
         }
         Diffusion::Vonneumann4 => {
             // rows = v[x-1] + v[x+1]; then add v[y-1] + v[y+1] before v is overwritten.
-            row_sums(v, rows, width, false);
-            for y in 0..height {
-                let (up, down) = (((y + height - 1) % height) * width, ((y + 1) % height) * width);
-                for x in 0..width {
-                    rows[y * width + x] += v[up + x] + v[down + x];
+            row_sums(v, rows, w, false);
+            for y in 0..h {
+                let (up, down) = (((y + h - 1) % h) * w, ((y + 1) % h) * w);
+                for x in 0..w {
+                    rows[y * w + x] += v[up + x] + v[down + x];
                 }
             }
             let (keep, share) = (1.0 - d, d / 4.0);
@@ -126,14 +132,17 @@ fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &
     }
 }
 
+/// Horizontal 3-sums (or 2-sums without the centre) with wrap-around in x, as one flat
+/// loop over the whole field and then a fix of each row's first and last element.
 #[inline(always)]
 fn row_sums(v: &[f64], out: &mut [f64], width: usize, include_centre: bool) {
     let c = if include_centre { 1.0 } else { 0.0 };
+    let n = v.len();
+    for (((o, l), m), r) in out[1..n - 1].iter_mut().zip(&v[..n - 2]).zip(&v[1..n - 1]).zip(&v[2..]) {
+        *o = l + c * m + r;
+    }
     for (src, dst) in v.chunks_exact(width).zip(out.chunks_exact_mut(width)) {
         dst[0] = src[width - 1] + c * src[0] + src[1];
-        for x in 1..width - 1 {
-            dst[x] = src[x - 1] + c * src[x] + src[x + 1];
-        }
         dst[width - 1] = src[width - 2] + c * src[width - 1] + src[0];
     }
 }
