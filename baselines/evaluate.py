@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from xsycon_env.stats import mean_ci
 
 #: Reported metrics, in table order, with their column titles.
 REPORTED = [
@@ -47,17 +46,6 @@ def run_episodes(
                     metrics[e["world"]] = e["metrics"]
             bar.update(1)
     return [dict(m, episode=i, seed=seed + i) for i, m in enumerate(metrics) if m is not None]
-
-
-def mean_ci(values: list[float] | np.ndarray, level: float = 0.95) -> tuple[float, float]:
-    """Mean and half-width of its t-based confidence interval."""
-    from scipy import stats
-
-    x = np.asarray(values, dtype=float)
-    if len(x) < 2:
-        return float(x.mean()), float("nan")
-    half = stats.t.ppf(0.5 + level / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
-    return float(x.mean()), float(half)
 
 
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

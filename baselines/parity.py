@@ -15,13 +15,9 @@ import argparse
 import numpy as np
 
 from baselines.evaluate import REPORTED, run_episodes
+from xsycon_env.stats import welch_t
 
 KAPPAS = (0.5, 0.8, 1.2, 1.6)
-
-
-def welch(a: np.ndarray, b: np.ndarray) -> float:
-    se = np.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b))
-    return float((a.mean() - b.mean()) / se) if se > 0 else 0.0
 
 
 def parity(seeds: int = 30, seed: int = 1, jobs: int = 2) -> list[dict]:
@@ -43,7 +39,7 @@ def parity(seeds: int = 30, seed: int = 1, jobs: int = 2) -> list[dict]:
         for m, title in REPORTED:
             a = np.array([r[m] for r in env_runs], float)
             b = np.array([float(r[m]) for r in builtin])
-            rows.append({"kappa": kappa, "metric": title, "env": a.mean(), "builtin": b.mean(), "t": welch(a, b)})
+            rows.append({"kappa": kappa, "metric": title, "env": a.mean(), "builtin": b.mean(), "t": welch_t(a, b)})
     return rows
 
 

@@ -58,32 +58,32 @@ def env_config(cfg: dict[str, Any]):
     return load_config(base_path, **env)
 
 
-class _Progress:
-    """SB3 callback: a tqdm bar over agent-steps, and the episodes' SPEC metrics logged."""
+def progress_callback(total: int):
+    """An SB3 callback: a tqdm bar over agent-steps, and each finished episode's SPEC
+    metrics logged as ``episode/*`` (so the learning curves are in the paper's terms).
+    Built by a function so that importing this module does not import SB3."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm.auto import tqdm
 
-    def __new__(cls, total: int):
-        from stable_baselines3.common.callbacks import BaseCallback
-        from tqdm.auto import tqdm
+    class Progress(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="train", mininterval=1.0)
 
-        class Progress(BaseCallback):
-            def _on_training_start(self) -> None:
-                self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="train", mininterval=1.0)
+        def _on_step(self) -> bool:
+            self.bar.update(self.num_timesteps - self.bar.n)
+            seen = set()
+            for info in self.locals["infos"]:
+                m = info.get("metrics")
+                if m is not None and id(m) not in seen:
+                    seen.add(id(m))
+                    for k in ("miss_rate", "mean_latency", "mean_ttfr", "service_throughput"):
+                        self.logger.record_mean(f"episode/{k}", m[k])
+            return True
 
-            def _on_step(self) -> bool:
-                self.bar.update(self.num_timesteps - self.bar.n)
-                seen = set()
-                for info in self.locals["infos"]:
-                    m = info.get("metrics")
-                    if m is not None and id(m) not in seen:
-                        seen.add(id(m))
-                        for k in ("miss_rate", "mean_latency", "mean_ttfr", "service_throughput"):
-                            self.logger.record_mean(f"episode/{k}", m[k])
-                return True
+        def _on_training_end(self) -> None:
+            self.bar.close()
 
-            def _on_training_end(self) -> None:
-                self.bar.close()
-
-        return Progress()
+    return Progress()
 
 
 def train(
@@ -121,7 +121,7 @@ def train(
     net_arch = ppo.pop("net_arch", [64, 64])
     model = PPO(policy, venv, seed=seed, verbose=0, policy_kwargs={"net_arch": list(net_arch)}, **ppo)
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
-    callbacks = [_Progress(total)]
+    callbacks = [progress_callback(total)]
     every = int(tr.get("checkpoint_every", 0))
     if every > 0:
         callbacks.append(

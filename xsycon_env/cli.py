@@ -91,8 +91,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def validation_table(rows: list[dict[str, Any]], threshold: float = 3.0) -> list[dict[str, Any]]:
     """Per metric: number of settings, count and share with |t| > threshold, mean t, worst."""
-    from xsycon_env import _core  # noqa: F401  (keeps the import cost in one place)
-
     metrics = list(rows[0]["metrics"])
     table = []
     for m in metrics:

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from xsycon_env.stats import mean_ci as _mean_ci
+
 BASELINE = {"num_carriers": 25, "hazard": 0.15, "p_new_de": 0.03}
 PHASE_THRESHOLD = 0.15  # "stable": miss rate below this
 LN256 = math.log(256)
@@ -47,16 +49,6 @@ def _select(runs: dict[str, np.ndarray], **where: float) -> np.ndarray:
 
 def _values(runs: dict[str, np.ndarray], key: str) -> list[float]:
     return sorted({float(x) for x in runs[key]})
-
-
-def _mean_ci(x: np.ndarray) -> tuple[float, float]:
-    if len(x) == 0:
-        return float("nan"), float("nan")
-    if len(x) == 1:
-        return float(x[0]), 0.0
-    from scipy import stats
-
-    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
 
 
 def _write_data(path: Path, header: list[str], rows: list[list[Any]]) -> None:

@@ -163,6 +163,24 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// An all-zero summary (the sweep formats a run's key cells with it before it runs).
+    pub fn empty() -> Summary {
+        Summary {
+            ticks: 0,
+            spawned: 0,
+            served: 0,
+            missed: 0,
+            service_throughput: 0.0,
+            miss_rate: 0.0,
+            mean_ttfr: 0.0,
+            mean_latency: 0.0,
+            energy_per_task: 0.0,
+            coverage_entropy: 0.0,
+            field_mean: 0.0,
+            field_var: 0.0,
+        }
+    }
+
     /// Metric names, in the sweep CSV's order.
     pub const METRICS: [&'static str; 8] = [
         "service_throughput",

@@ -6,7 +6,6 @@ use crate::error::{Error, Result};
 use crate::runner::{run_parallel, RunTask};
 use crate::sim::Summary;
 use std::collections::HashSet;
-use std::io::Write;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
@@ -353,26 +352,5 @@ fn sort_rows_into_grid_order(path: &Path, columns: &[String], keys: &[String]) -
         w.flush().map_err(|x| Error::io(&tmp, x))?;
     }
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
-    let _ = std::io::stdout().flush();
     Ok(())
-}
-
-impl Summary {
-    /// An all-zero summary (used to format a run's key cells before it has run).
-    pub fn empty() -> Summary {
-        Summary {
-            ticks: 0,
-            spawned: 0,
-            served: 0,
-            missed: 0,
-            service_throughput: 0.0,
-            miss_rate: 0.0,
-            mean_ttfr: 0.0,
-            mean_latency: 0.0,
-            energy_per_task: 0.0,
-            coverage_entropy: 0.0,
-            field_mean: 0.0,
-            field_var: 0.0,
-        }
-    }
 }
