@@ -6,17 +6,37 @@ import csv
 from pathlib import Path
 from typing import Any
 
+from xsycon_env import config_path
 from xsycon_env.stats import mean_ci
 
-#: Reported metrics, in table order, with their column titles.
+#: Reported metrics, in table order, with their units. The Markdown table uses the same
+#: names as the CSV's columns (SPEC 10's metric names), with the unit beside each.
 REPORTED = [
-    ("miss_rate", "miss rate"),
-    ("mean_latency", "time in system"),
-    ("mean_ttfr", "TTFR"),
-    ("service_throughput", "throughput"),
-    ("energy_per_task", "energy/task"),
-    ("coverage_entropy", "coverage entropy"),
+    ("miss_rate", "share of spawned"),
+    ("mean_latency", "ticks"),
+    ("mean_ttfr", "ticks"),
+    ("service_throughput", "served per tick"),
+    ("energy_per_task", "moves per served"),
+    ("coverage_entropy", "nats"),
 ]
+
+#: Why the random baseline can miss as few demands as greedy: printed under the table.
+RANDOM_NOTE = (
+    "Random can miss about as few demands as greedy (at the baseline, within the CI) because random walkers "
+    "spread over the whole torus (coverage entropy near its maximum, ln 256 = 5.55 nats) and touch a new demand "
+    "within a few dozen ticks, whereas greedy carriers gather on the demands whose field they already sense and "
+    "leave a demand far from any field undiscovered until the swarm frees up (its mean_ttfr is several times "
+    "random's). Random then serves slowly (mean_latency about twice greedy's), but mostly before miss_cutoff."
+)
+
+
+def policy_label(policy: str) -> str:
+    """A short name for a policy: ``greedy``, ``random``, or a model's folder name
+    (``results/ppo_baseline_40M/model.zip`` -> ``ppo_baseline_40M``)."""
+    p = Path(policy)
+    if p.suffix in (".zip", ".json") and p.name.startswith("model"):
+        return p.parent.name or p.stem
+    return p.stem if p.suffix else policy
 
 
 def run_episodes(
@@ -67,7 +87,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def markdown(summary: list[dict[str, Any]]) -> str:
     fmt = {"miss_rate": "{:.3f}", "service_throughput": "{:.4f}", "coverage_entropy": "{:.3f}"}
-    head = "| config | policy | episodes | " + " | ".join(t for _, t in REPORTED) + " |"
+    head = "| config | policy | episodes | " + " | ".join(f"{m} ({unit})" for m, unit in REPORTED) + " |"
     lines = [head, "|" + "---|" * (3 + len(REPORTED))]
     for s in summary:
         cells = []
@@ -82,7 +102,7 @@ def markdown(summary: list[dict[str, Any]]) -> str:
             "",
             "Paired difference to greedy on the same episodes (policy minus greedy, 95% CI):",
             "",
-            "| config | policy | miss rate | time in system | TTFR |",
+            "| config | policy | miss_rate | mean_latency (ticks) | mean_ttfr (ticks) |",
             "|---|---|---|---|---|",
         ]
         for s in diffs:
@@ -93,7 +113,13 @@ def markdown(summary: list[dict[str, Any]]) -> str:
                 for m in ("miss_rate", "mean_latency", "mean_ttfr")
             ]
             lines.append(f"| {s['config']} | {s['policy']} | " + " | ".join(cells) + " |")
-    lines += ["", "Values: mean ± half-width of the 95% t confidence interval over episodes."]
+    lines += [
+        "",
+        "Values: mean ± half-width of the 95% t confidence interval over episodes. mean_latency is the time in "
+        "system (creation to completion or miss); mean_ttfr the time to first response.",
+    ]
+    if any(s["policy"] == "random" for s in summary) and any(s["policy"] == "greedy" for s in summary):
+        lines += ["", RANDOM_NOTE]
     return "\n".join(lines) + "\n"
 
 
@@ -111,14 +137,14 @@ def evaluate(
     from xsycon_env import load_config
 
     rows: list[dict[str, Any]] = []
-    paths = config_paths or [str(Path(__file__).resolve().parents[1] / "configs" / "baseline.toml")]
+    paths = config_paths or [str(config_path("baseline.toml"))]
     for path in paths:
         cfg = load_config(path, **(overrides or {}))
         name = Path(path).stem
         for pol in policies:
-            label = f"{name}: {Path(pol).parent.name + '/' if pol.endswith('.zip') else ''}{Path(pol).stem}"
-            for r in run_episodes(cfg, pol, episodes, seed, progress=progress, label=label):
-                rows.append({"config": name, "policy": pol, **r})
+            short = policy_label(pol)
+            for r in run_episodes(cfg, pol, episodes, seed, progress=progress, label=f"{name}: {short}"):
+                rows.append({"config": name, "policy": short, **r})
     summary = summarise(rows)
     if out is not None:
         out = Path(out)

@@ -130,13 +130,21 @@ def train(
             )
         )
     t0 = time.perf_counter()
+    interrupted = False
     try:
         model.learn(total_timesteps=total, callback=CallbackList(callbacks))
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         model.logger.close()  # flushes and closes progress.csv and the TensorBoard writer
     seconds = time.perf_counter() - t0
-    path = out / "model.zip"
+    path = out / ("model_interrupted.zip" if interrupted else "model.zip")
     model.save(path)
+    if interrupted:
+        raise KeyboardInterrupt(
+            f"stopped after {model.num_timesteps} agent-steps; the model so far is in {path}, "
+            f"the curves in {out / 'progress.csv'}"
+        )
     try:
         learning_curve(out)
     except ValueError:

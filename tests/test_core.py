@@ -27,7 +27,7 @@ def test_defaults_are_the_paper_file():
     "overrides, words",
     [
         ({"kapa": 1.0}, ["kapa", "kappa"]),
-        ({"kappa": "high"}, ["kappa", "f64"]),
+        ({"kappa": "high"}, ["kappa", "expected a number"]),
         ({"p_new_de": 1.5}, ["p_new_de", "1.5", "[0, 1]"]),
         ({"world_width": 2}, ["world_width", "at least 3"]),
         ({"num_carriers": 10_000}, ["num_carriers"]),

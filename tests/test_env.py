@@ -191,9 +191,9 @@ def test_state_is_the_global_view():
 @pytest.mark.parametrize(
     "bad, error, words",
     [
-        ({"carrier_0": 7}, ValueError, ["carrier_0", "0..6", "7"]),
+        ({"carrier_0": 7}, ValueError, ["carrier_0", "action 7", "from 0 to 6"]),
         ({"carrier_1": -1}, ValueError, ["carrier_1"]),
-        ({"carrier_2": 1.5}, TypeError, ["carrier_2", "int"]),
+        ({"carrier_2": 1.5}, TypeError, ["carrier_2", "integer"]),
         ({"carrier_2": "north"}, TypeError, ["carrier_2"]),
         ({"carrier_99": 0}, KeyError, ["carrier_99"]),
     ],

@@ -65,7 +65,7 @@ def test_results_do_not_depend_on_threads():
         (np.zeros(49, np.int64), ValueError, ["shape", "(50,)", "(49,)"]),
         (np.zeros((2, 25), np.int64), ValueError, ["shape"]),
         (np.zeros(50, np.float32), TypeError, ["dtype", "float32"]),
-        (np.full(50, 7), ValueError, ["action 7", "0..7"]),
+        (np.full(50, 7), ValueError, ["action 7", "from 0 to 6"]),
     ],
 )
 def test_bad_action_arrays_are_clear_errors(actions, error, words):
@@ -157,7 +157,7 @@ def test_train_saves_and_the_model_evaluates(tmp_path):
     rows, summary = evaluate(
         [str(env_cfg)], ["greedy", str(model)], episodes=3, seed=7, out=tmp_path / "ev", progress=False
     )
-    assert [s["policy"] for s in summary] == ["greedy", str(model)]
+    assert [s["policy"] for s in summary] == ["greedy", "run"]  # a model is labelled by its folder
     assert len(rows) == 6 and all(r["ticks"] == 60 for r in rows)
     assert (tmp_path / "ev.md").read_text().count("|") > 10
     # The same seeded episodes for each policy.

@@ -41,7 +41,9 @@ __all__ = [
     "Simulation",
     "TableError",
     "VecEnv",
+    "config_path",
     "env",
+    "find_config",
     "load_config",
     "parallel_env",
     "raw_env",
@@ -52,6 +54,33 @@ __all__ = [
 ]
 
 __version__ = "0.1.0"
+
+
+def config_path(name: str | os.PathLike[str]) -> Path:
+    """The path of a config shipped with the package: ``config_path("baseline.toml")``,
+    ``config_path("ablations/beacon_off.toml")``. The repository's ``configs/`` folder is
+    this same folder, so the files work the same from a checkout and from a wheel."""
+    from importlib.resources import files
+
+    path = Path(str(files("xsycon_env") / "configs")) / name
+    if not path.is_file():
+        raise FileNotFoundError(f"{name}: no such config shipped with xsycon (see {path.parent})")
+    return path
+
+
+def find_config(path: str | os.PathLike[str]) -> Path:
+    """``path`` if it exists; otherwise, for ``configs/NAME``, the shipped config NAME (so
+    that the README's commands work from any folder after a plain ``pip install``)."""
+    p = Path(path)
+    if p.exists():
+        return p
+    parts = p.parts
+    if len(parts) > 1 and parts[0] == "configs":
+        try:
+            return config_path(Path(*parts[1:]))
+        except FileNotFoundError:
+            pass
+    raise FileNotFoundError(f"{path}: no such file")
 
 
 def load_config(path: str | os.PathLike[str] | None = None, **overrides: Any) -> Config:
@@ -70,12 +99,18 @@ def run_sweep(
     *,
     jobs: int = 2,
     resume: bool = False,
+    force: bool = False,
     seeds: int | None = None,
     progress: bool | Any = False,
 ) -> dict[str, Any]:
     """Run the sweep described by ``path`` and write one CSV row per run to ``out`` as runs
-    finish. ``progress=True`` shows a progress bar; a callable gets ``(done, total)``.
-    Interrupting keeps every finished row; ``resume=True`` skips them next time."""
+    finish, and beside it ``out.sweep.toml``, which says which sweep made it.
+    ``progress=True`` shows a progress bar; a callable gets ``(done, total)``.
+
+    An existing ``out`` with rows is refused unless ``resume=True`` (keep its rows, never
+    rewritten, and run the rest; refused if another sweep made it; a last row cut short
+    by an interruption is dropped and run again) or ``force=True`` (start over).
+    Interrupting keeps every finished row; the result then says ``interrupted``."""
     callback = progress
     bar = None
     if progress is True:
@@ -92,7 +127,9 @@ def run_sweep(
     elif progress is False:
         callback = None
     try:
-        return _run_sweep(Path(path), Path(out), jobs=jobs, resume=resume, seeds=seeds, progress=callback)
+        return _run_sweep(
+            Path(path), Path(out), jobs=jobs, resume=resume, force=force, seeds=seeds, progress=callback
+        )
     finally:
         if bar is not None:
             bar.close()

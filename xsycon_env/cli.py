@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -14,28 +15,35 @@ import tomllib
 
 def parse_set(items: list[str] | None) -> dict[str, Any]:
     """`--set key=value` items as nested overrides. Values are read as TOML values
-    (`kappa=1.2`, `reward.team=true`); a bare word is a string (`diffusion=vonneumann4`)."""
+    (`kappa=1.2`, `reward.team=true`); a bare word is a string (`diffusion=vonneumann4`).
+    Raises ValueError naming the item when one is malformed or contradicts another."""
     out: dict[str, Any] = {}
     for item in items or []:
         if "=" not in item:
-            raise SystemExit(f"--set {item!r}: expected key=value")
+            raise ValueError(f"--set {item!r}: expected key=value, e.g. --set kappa=1.2")
         key, raw = (s.strip() for s in item.split("=", 1))
+        if not key or any(not part for part in key.split(".")):
+            raise ValueError(f"--set {item!r}: expected a key before '=', e.g. --set kappa=1.2")
         try:
             value = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
             value = raw
         node = out
         *parents, last = key.split(".")
-        for p in parents:
+        for i, p in enumerate(parents):
             node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"--set {item!r}: {'.'.join(parents[: i + 1])} was set to a value, it has no keys")
+        if isinstance(node.get(last), dict):
+            raise ValueError(f"--set {item!r}: {key} is a table of keys (set {key}.KEY=VALUE)")
         node[last] = value
     return out
 
 
 def _config(path: str | None, sets: list[str] | None):
-    from xsycon_env import load_config
+    from xsycon_env import find_config, load_config
 
-    return load_config(path, **parse_set(sets))
+    return load_config(find_config(path) if path else None, **parse_set(sets))
 
 
 def _print_metrics(summary: dict[str, Any]) -> None:
@@ -65,9 +73,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from xsycon_env import run_sweep
+    from xsycon_env import find_config, run_sweep
 
-    report = run_sweep(args.config, args.out, jobs=args.jobs, resume=args.resume, seeds=args.seeds, progress=True)
+    path = find_config(args.config)
+    report = run_sweep(
+        path, args.out, jobs=args.jobs, resume=args.resume, force=args.force, seeds=args.seeds, progress=True
+    )
+    if report.get("torn_rows_dropped"):
+        print(f"dropped {report['torn_rows_dropped']} last row cut short by an earlier interruption; it is run again")
     print(
         f"{report['written']} runs written, {report['skipped']} kept from before, "
         f"{report['total']} in the sweep -> {args.out}"
@@ -81,11 +94,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             print(f"  {f}", file=sys.stderr)
         return 1
     if report["interrupted"]:
-        print(
-            f"interrupted: every finished run is in {args.out}; rerun with --resume to finish",
-            file=sys.stderr,
+        kept = report["written"] + report["skipped"]
+        seeds = f" --seeds {args.seeds}" if args.seeds else ""
+        raise KeyboardInterrupt(
+            f"{kept} of {report['total']} runs are in {args.out}; to finish: "
+            f"xsycon sweep {args.config} --out {args.out}{seeds} --resume"
         )
-        return 130
     return 0
 
 
@@ -178,18 +192,29 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from xsycon_env.render import render_episode
+    from baselines import make_policy
+    from baselines.evaluate import policy_label
+    from xsycon_env.render import check_animation_path, render_episode
 
-    path = render_episode(
-        _config(args.config, args.set),
-        args.policy,
+    check_animation_path(args.out)  # before any work: a bad name or a missing ffmpeg
+    config = _config(args.config, args.set)
+    policy = make_policy(args.policy, config, seed=args.seed)
+    observation = getattr(policy, "observation", None)
+    if observation is not None:
+        config = config.replace(observation=observation)  # a learned model's own inputs
+    path, frames, interrupted = render_episode(
+        config,
+        policy.act_dict,
         args.out,
         seed=args.seed,
         max_frames=args.frames,
         every=args.every,
         fps=args.fps,
+        label=policy_label(args.policy),
     )
-    print(f"wrote {path}")
+    if interrupted:
+        raise KeyboardInterrupt(f"wrote the {frames} frames drawn so far to {path}")
+    print(f"wrote {path} ({frames} frames)")
     return 0
 
 
@@ -211,8 +236,9 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 def cmd_train(args: argparse.Namespace) -> int:
     from baselines.train import train
+    from xsycon_env import find_config
 
-    out = train(args.config, out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed)
+    out = train(find_config(args.config), out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed)
     print(f"model: {out}")
     return 0
 
@@ -252,36 +278,73 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+SEED_MAX = 2**64 - 1
+
+
+def whole(minimum: int = 0, maximum: int | None = None, note: str = ""):
+    """An argparse type: a whole number in [minimum, maximum], with a plain-words error."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if v < minimum or (maximum is not None and v > maximum):
+            bound = f"from {minimum} to {maximum}" if maximum is not None else f">= {minimum}"
+            raise argparse.ArgumentTypeError(f"expected a whole number {bound}{note}, got {v}")
+        return v
+
+    return parse
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``xsycon run: argument --seed: expected ...``."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="xsycon", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True)
+    from xsycon_env import __version__
+
+    p = Parser(prog="xsycon", description=__doc__)
+    p.add_argument("--version", action="version", version=f"xsycon {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+    seed = whole(0, SEED_MAX)
+    jobs_help = "worker threads (default 2; 0 = one per core)"
 
     def config_args(sp: argparse.ArgumentParser, positional: bool = True) -> None:
         if positional:
             sp.add_argument("config", nargs="?", help="TOML config (overrides over configs/paper.toml); default: paper")
-        sp.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one key (repeatable)")
+        sp.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one config key (repeatable)")
 
     sp = sub.add_parser("run", help="one run of the reference model; prints its metrics")
     config_args(sp)
-    sp.add_argument("--seed", type=int, default=1)
-    sp.add_argument("--events", metavar="FILE.csv", help="write the per-demand log")
+    sp.add_argument("--seed", type=seed, default=1, help="run seed (default 1)")
+    sp.add_argument("--events", metavar="FILE.csv", help="write the per-demand log to this CSV")
     sp.set_defaults(func=cmd_run)
 
     sp = sub.add_parser("sweep", help="a grid of settings x seeds, in parallel, to CSV")
     sp.add_argument("config", help="sweep file, e.g. configs/paper_sweep.toml")
-    sp.add_argument("--out", required=True, metavar="FILE.csv")
-    sp.add_argument("--seeds", type=int, help="seeds per setting (default: the file's)")
-    sp.add_argument("--jobs", type=int, default=2, help="worker threads (default 2)")
-    sp.add_argument("--resume", action="store_true", help="keep rows already in --out and skip their runs")
+    sp.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV to write (one row per run)")
+    sp.add_argument("--seeds", type=whole(1), help="seeds per setting (default: the file's)")
+    sp.add_argument("--jobs", type=whole(0), default=2, help=jobs_help)
+    sp.add_argument("--resume", action="store_true", help="keep the rows already in --out and run only the rest")
+    sp.add_argument("--force", action="store_true", help="overwrite --out even if it already holds rows")
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("validate", help="Welch's t against a BehaviorSpace reference table")
-    sp.add_argument("--reference", required=True, metavar="FILE.csv")
+    sp.add_argument("--reference", required=True, metavar="FILE.csv", help="the reference model's BehaviorSpace table")
     sp.add_argument("--config", help="base config (default: paper)")
     config_args(sp, positional=False)
-    sp.add_argument("--seeds", type=int, default=10)
-    sp.add_argument("--seed-start", type=int, default=1)
-    sp.add_argument("--jobs", type=int, default=2)
+    sp.add_argument(
+        "--seeds",
+        type=whole(2, note=" (Welch's t needs a variance)"),
+        default=10,
+        help="our seeds per setting (default 10)",
+    )
+    sp.add_argument("--seed-start", type=seed, default=1, help="first of our seeds (default 1)")
+    sp.add_argument("--jobs", type=whole(0), default=2, help=jobs_help)
     sp.add_argument("--markdown", metavar="FILE.md", help="also write the table as Markdown")
     sp.add_argument("--detail", metavar="FILE.csv", help="per-setting means and t statistics")
     sp.add_argument("--check", action="store_true", help="exit 1 if the fidelity criterion fails")
@@ -290,49 +353,51 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("render", help="an animation of an episode (.gif or .mp4)")
     config_args(sp)
     sp.add_argument("--policy", default="greedy", help="greedy, random, or a model .zip from xsycon train")
-    sp.add_argument("--out", required=True, metavar="FILE.gif")
-    sp.add_argument("--seed", type=int, default=1)
-    sp.add_argument("--frames", type=int, default=300, help="frames at most")
-    sp.add_argument("--every", type=int, default=2, help="ticks per frame")
-    sp.add_argument("--fps", type=int, default=15)
+    sp.add_argument(
+        "--out", required=True, metavar="FILE.gif", help="the animation to write: .gif, or .mp4 (needs ffmpeg)"
+    )
+    sp.add_argument("--seed", type=seed, default=1, help="episode seed (default 1)")
+    sp.add_argument("--frames", type=whole(1), default=300, help="frames at most (default 300)")
+    sp.add_argument("--every", type=whole(1), default=2, help="ticks per frame (default 2)")
+    sp.add_argument("--fps", type=whole(1, 1000), default=15, help="frames per second of the animation (default 15)")
     sp.set_defaults(func=cmd_render)
 
     sp = sub.add_parser("snapshot", help="the world at a tick, as a PNG")
     config_args(sp)
-    sp.add_argument("--tick", type=int, required=True)
-    sp.add_argument("--out", required=True, metavar="FILE.png")
-    sp.add_argument("--seed", type=int, default=1)
+    sp.add_argument("--tick", type=whole(0), required=True, help="draw the world after this many ticks")
+    sp.add_argument("--out", required=True, metavar="FILE.png", help="the PNG to write")
+    sp.add_argument("--seed", type=seed, default=1, help="run seed (default 1)")
     sp.set_defaults(func=cmd_snapshot)
 
     sp = sub.add_parser("figures", help="the paper's figures from a sweep CSV")
-    sp.add_argument("runs", metavar="RUNS.csv")
-    sp.add_argument("--out", required=True, metavar="DIR")
+    sp.add_argument("runs", metavar="RUNS.csv", help="a sweep CSV from xsycon sweep")
+    sp.add_argument("--out", required=True, metavar="DIR", help="folder for the PNGs and their data CSVs")
     sp.add_argument("--reference", metavar="FILE.csv", help="BehaviorSpace table to overlay")
     sp.set_defaults(func=cmd_figures)
 
     sp = sub.add_parser("theory", help="the field's decay length vs sqrt(D / lambda), with a figure")
-    sp.add_argument("--out", required=True, metavar="DIR")
+    sp.add_argument("--out", required=True, metavar="DIR", help="folder for the figure and its data")
     sp.set_defaults(func=cmd_theory)
 
     sp = sub.add_parser("report", help="the paper's findings (F1-F4, beaconing, bound) from a sweep CSV")
-    sp.add_argument("runs", metavar="RUNS.csv")
+    sp.add_argument("runs", metavar="RUNS.csv", help="a sweep CSV from xsycon sweep")
     sp.add_argument("--reference", metavar="FILE.csv", help="BehaviorSpace table to compare with")
-    sp.add_argument("--out", metavar="FILE.md")
+    sp.add_argument("--out", metavar="FILE.md", help="also write the report to this file")
     sp.set_defaults(func=cmd_report)
 
     sp = sub.add_parser("train", help="train a shared PPO policy over all carriers")
     sp.add_argument("config", help="training config, e.g. configs/train/ppo_baseline.toml")
     sp.add_argument("--out", help="output folder (default: the config's)")
-    sp.add_argument("--timesteps", type=int, help="override the budget (agent-steps)")
-    sp.add_argument("--seed", type=int)
+    sp.add_argument("--timesteps", type=whole(1), help="override the budget (agent-steps)")
+    sp.add_argument("--seed", type=seed, help="training seed (default: the config's)")
     sp.set_defaults(func=cmd_train)
 
     sp = sub.add_parser("eval", help="compare policies on the same seeded episodes")
-    sp.add_argument("configs", nargs="*", help="env configs (default: paper baseline)")
+    sp.add_argument("configs", nargs="*", help="env configs (default: the paper baseline, configs/baseline.toml)")
     sp.add_argument("--policy", action="append", required=True, help="greedy, random, or a model .zip (repeatable)")
-    sp.add_argument("--episodes", type=int, default=10)
-    sp.add_argument("--seed", type=int, default=1000, help="first episode seed")
-    sp.add_argument("--out", default="eval", help="output prefix for .csv and .md")
+    sp.add_argument("--episodes", type=whole(1), default=10, help="episodes per policy and config (default 10)")
+    sp.add_argument("--seed", type=seed, default=1000, help="seed of the first episode; episode i uses seed + i")
+    sp.add_argument("--out", default="eval", help="output prefix for .csv and .md (default: eval)")
     sp.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one key in every config")
     sp.set_defaults(func=cmd_eval)
 
@@ -343,17 +408,40 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """The command line. Every expected failure is one line on stderr and exit 2;
+    Ctrl-C is one line saying what was kept, and exit 130."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "jobs", None) == 0:
+        args.jobs = os.cpu_count() or 1
+    if getattr(args, "seed", None) is not None and getattr(args, "episodes", None):
+        if args.seed + args.episodes - 1 > SEED_MAX:
+            parser.exit(
+                2,
+                f"xsycon {args.command}: --seed {args.seed} with --episodes {args.episodes} "
+                f"would need seeds beyond {SEED_MAX}\n",
+            )
     from xsycon_env import ConfigError, SetupError, TableError
 
+    prefix = f"xsycon {args.command}"
     try:
         return int(args.func(args) or 0)
-    except (ConfigError, SetupError, TableError, FileNotFoundError, OSError) as e:
-        print(f"xsycon {args.command}: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:
+        print(f"{prefix}: interrupted" + (f"; {e}" if str(e) else ""), file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (`xsycon run | head -1`): stop quietly, as Unix tools do.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+    except (ConfigError, SetupError, TableError, ValueError, TypeError, OSError, RuntimeError, MemoryError) as e:
+        if os.environ.get("XSYCON_DEBUG"):
+            raise
+        message = str(e) or type(e).__name__
+        if isinstance(e, FileNotFoundError) and e.filename and str(e.filename) not in message:
+            message = f"{e.filename}: {e.strerror}"
+        print(f"{prefix}: {message.splitlines()[0] if message else message}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from xsycon_env.stats import mean_ci as _mean_ci
+from xsycon_env.stats import mean_ci
 
 BASELINE = {"num_carriers": 25, "hazard": 0.15, "p_new_de": 0.03}
 PHASE_THRESHOLD = 0.15  # "stable": miss rate below this
@@ -30,7 +30,12 @@ def read_runs(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows:
-        raise ValueError(f"{path}: no runs")
+        raise ValueError(f"{path}: no runs in it (expected a sweep CSV from `xsycon sweep`, with rows)")
+    missing = [c for c in ("num_carriers", "p_new_de", "hazard", "kappa", "miss_rate") if c not in rows[0]]
+    if missing:
+        raise ValueError(
+            f"{path}: not a sweep CSV (no columns {', '.join(missing)}); expected the output of `xsycon sweep`"
+        )
     out = {}
     for k in rows[0]:
         try:
@@ -40,14 +45,14 @@ def read_runs(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     return out
 
 
-def _select(runs: dict[str, np.ndarray], **where: float) -> np.ndarray:
+def select(runs: dict[str, np.ndarray], **where: float) -> np.ndarray:
     mask = np.ones(len(runs["miss_rate"]), bool)
     for k, v in where.items():
         mask &= np.isclose(runs[k], v)
     return mask
 
 
-def _values(runs: dict[str, np.ndarray], key: str) -> list[float]:
+def values_of(runs: dict[str, np.ndarray], key: str) -> list[float]:
     return sorted({float(x) for x in runs[key]})
 
 
@@ -76,10 +81,10 @@ def miss_vs_kappa(ours, ref, out: Path) -> Path:
         if runs is None:
             continue
         ks, ms, cs = [], [], []
-        for k in _values(runs, "kappa"):
-            sel = _select(runs, kappa=k, **BASELINE)
+        for k in values_of(runs, "kappa"):
+            sel = select(runs, kappa=k, **BASELINE)
             if sel.any():
-                m, c = _mean_ci(runs["miss_rate"][sel])
+                m, c = mean_ci(runs["miss_rate"][sel])
                 ks.append(k), ms.append(m), cs.append(c)
                 data.append([label, k, int(sel.sum()), m, c])
         if ks:
@@ -98,7 +103,7 @@ def _grid(runs, value_fn, cs, ps, **where) -> np.ndarray:
     z = np.full((len(cs), len(ps)), np.nan)
     for i, c in enumerate(cs):
         for j, p in enumerate(ps):
-            sel = _select(runs, num_carriers=c, p_new_de=p, **where)
+            sel = select(runs, num_carriers=c, p_new_de=p, **where)
             if sel.any():
                 z[i, j] = value_fn(runs["miss_rate"][sel])
     return z
@@ -107,9 +112,9 @@ def _grid(runs, value_fn, cs, ps, **where) -> np.ndarray:
 def miss_heatmap(ours, ref, out: Path, kappa: float = 1.2, hazard: float = 0.15) -> Path:
     """Mean miss rate over (C, p_new_de) at one hazard and kappa; the reference beside it."""
     plt = _plt()
-    cs, ps = _values(ours, "num_carriers"), _values(ours, "p_new_de")
+    cs, ps = values_of(ours, "num_carriers"), values_of(ours, "p_new_de")
     panels = [("ours", ours)]
-    if ref is not None and _select(ref, kappa=kappa, hazard=hazard).any():
+    if ref is not None and select(ref, kappa=kappa, hazard=hazard).any():
         panels.append(("reference (NetLogo)", ref))
     fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
     data = []
@@ -146,16 +151,16 @@ def throughput_vs_arrival(ours, ref, out: Path, kappa: float = 1.2, hazard: floa
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     data = []
     colours = plt.get_cmap("viridis")
-    cs = _values(ours, "num_carriers")
+    cs = values_of(ours, "num_carriers")
     for label, runs, style in (("ours", ours, "-o"), ("reference", ref, "--s")):
-        if runs is None or not _select(runs, kappa=kappa, hazard=hazard).any():
+        if runs is None or not select(runs, kappa=kappa, hazard=hazard).any():
             continue
         for i, c in enumerate(cs):
             xs, ys, es = [], [], []
-            for p in _values(runs, "p_new_de"):
-                sel = _select(runs, num_carriers=c, p_new_de=p, kappa=kappa, hazard=hazard)
+            for p in values_of(runs, "p_new_de"):
+                sel = select(runs, num_carriers=c, p_new_de=p, kappa=kappa, hazard=hazard)
                 if sel.any():
-                    m, e = _mean_ci(runs["service_throughput"][sel])
+                    m, e = mean_ci(runs["service_throughput"][sel])
                     xs.append(p), ys.append(m), es.append(e)
                     data.append([label, c, p, m, e])
             if xs:
@@ -168,7 +173,7 @@ def throughput_vs_arrival(ours, ref, out: Path, kappa: float = 1.2, hazard: floa
                     color=colours(i / max(1, len(cs) - 1)),
                     label=f"C = {c:g} ({label})",
                 )
-    ps = np.array(_values(ours, "p_new_de"))
+    ps = np.array(values_of(ours, "p_new_de"))
     ax.plot(ps, ps, ":", color="grey", label="arrival rate (all served)")
     ax.set(
         xlabel="p_new_de (demand arrivals per tick)",
@@ -210,9 +215,9 @@ def energy_vs_miss(ours, ref, out: Path) -> Path:
 def phase_stability(ours, ref, out: Path, kappa: float = 1.2) -> Path:
     """F4: share of seeds with miss rate < 0.15 over (C, p_new_de), one panel per hazard."""
     plt = _plt()
-    hs, cs, ps = _values(ours, "hazard"), _values(ours, "num_carriers"), _values(ours, "p_new_de")
+    hs, cs, ps = values_of(ours, "hazard"), values_of(ours, "num_carriers"), values_of(ours, "p_new_de")
     sources = [("ours", ours)]
-    if ref is not None and _select(ref, kappa=kappa).any():
+    if ref is not None and select(ref, kappa=kappa).any():
         sources.append(("reference", ref))
     fig, axes = plt.subplots(
         len(sources), len(hs), figsize=(3.3 * len(hs) + 1, 3.4 * len(sources)), squeeze=False, layout="constrained"
@@ -301,8 +306,8 @@ def make_figures(
     ]
     if ref is not None:
         # The reference table has no runs at kappa 1.2; compare at the kappas it has.
-        for k in _values(ref, "kappa"):
-            if _select(ours, kappa=k).any() and not np.isclose(k, 1.2):
+        for k in values_of(ref, "kappa"):
+            if select(ours, kappa=k).any() and not np.isclose(k, 1.2):
                 jobs += [
                     lambda k=k: miss_heatmap(ours, ref, out, kappa=k),
                     lambda k=k: throughput_vs_arrival(ours, ref, out, kappa=k),

@@ -8,18 +8,19 @@ from typing import Any
 
 import numpy as np
 
-from xsycon_env.figures import BASELINE, PHASE_THRESHOLD, _mean_ci, _select, _values, read_runs
+from xsycon_env.figures import BASELINE, PHASE_THRESHOLD, read_runs, select, values_of
+from xsycon_env.stats import mean_ci
 from xsycon_env.theory import throughput_bound
 
 
 def _mean(runs, metric: str, **where) -> float:
-    sel = _select(runs, **where)
+    sel = select(runs, **where)
     return float(runs[metric][sel].mean()) if sel.any() else float("nan")
 
 
 def f1_misses_rise_with_kappa(runs) -> dict[float, float]:
     """Mean miss rate by kappa at the baseline slice."""
-    return {k: _mean(runs, "miss_rate", kappa=k, **BASELINE) for k in _values(runs, "kappa")}
+    return {k: _mean(runs, "miss_rate", kappa=k, **BASELINE) for k in values_of(runs, "kappa")}
 
 
 def f2_saturation(runs, kappa: float = 1.2, hazard: float = 0.15) -> dict[float, tuple[float, float]]:
@@ -29,18 +30,18 @@ def f2_saturation(runs, kappa: float = 1.2, hazard: float = 0.15) -> dict[float,
             _mean(runs, "service_throughput", num_carriers=c, kappa=kappa, hazard=hazard),
             _mean(runs, "miss_rate", num_carriers=c, kappa=kappa, hazard=hazard),
         )
-        for c in _values(runs, "num_carriers")
+        for c in values_of(runs, "num_carriers")
     }
 
 
 def f3_arrivals_reduce_misses(runs) -> list[dict[str, Any]]:
     """Settings (C, hazard, kappa) where the highest arrival rate misses less than the lowest."""
-    ps = _values(runs, "p_new_de")
+    ps = values_of(runs, "p_new_de")
     lo, hi = ps[0], ps[-1]
     out = []
-    for c in _values(runs, "num_carriers"):
-        for h in _values(runs, "hazard"):
-            for k in _values(runs, "kappa"):
+    for c in values_of(runs, "num_carriers"):
+        for h in values_of(runs, "hazard"):
+            for k in values_of(runs, "kappa"):
                 a = _mean(runs, "miss_rate", num_carriers=c, hazard=h, kappa=k, p_new_de=lo)
                 b = _mean(runs, "miss_rate", num_carriers=c, hazard=h, kappa=k, p_new_de=hi)
                 if np.isfinite(a) and np.isfinite(b):
@@ -51,8 +52,8 @@ def f3_arrivals_reduce_misses(runs) -> list[dict[str, Any]]:
 def f4_stable_share(runs, kappa: float = 1.2) -> dict[float, float]:
     """Share of (C, p_new_de, seed) runs with miss rate < 0.15, by hazard, at one kappa."""
     out = {}
-    for h in _values(runs, "hazard"):
-        sel = _select(runs, kappa=kappa, hazard=h)
+    for h in values_of(runs, "hazard"):
+        sel = select(runs, kappa=kappa, hazard=h)
         out[h] = float((runs["miss_rate"][sel] < PHASE_THRESHOLD).mean()) if sel.any() else float("nan")
     return out
 
@@ -79,12 +80,21 @@ def beacon_effect(runs, on: float = 4.0, off: float = 0.0) -> dict[str, Any]:
     out: dict[str, Any] = {"pairs": len(pairs)}
     for metric in ("mean_latency", "mean_ttfr", "miss_rate"):
         d = runs[metric][ia] - runs[metric][ib]
-        out[metric] = _mean_ci(d)
+        out[metric] = mean_ci(d)
         out[f"{metric}_by_C"] = {
-            c: _mean_ci(d[np.isclose(runs["num_carriers"][ia], c)]) for c in _values(runs, "num_carriers")
+            c: mean_ci(d[np.isclose(runs["num_carriers"][ia], c)]) for c in values_of(runs, "num_carriers")
         }
         out[f"{metric}_off_mean"] = float(runs[metric][ib].mean())
     return out
+
+
+def _cell(v: float, fmt: str = "{:.4f}", missing: str = "no runs") -> str:
+    """A number, or ``missing`` where the table has no runs for it."""
+    return fmt.format(v) if np.isfinite(v) else missing
+
+
+def _ref(v: float, fmt: str = "{:.4f}") -> str:
+    return _cell(v, fmt, "no reference runs")
 
 
 def report(runs_csv: str | os.PathLike[str], reference: str | os.PathLike[str] | None = None) -> str:
@@ -92,7 +102,15 @@ def report(runs_csv: str | os.PathLike[str], reference: str | os.PathLike[str] |
     ours = read_runs(runs_csv)
     ref = read_runs(reference) if reference else None
     lines = []
-    if "beacon_bonus" in ours and len(_values(ours, "beacon_bonus")) > 1:
+    if "beacon_bonus" not in ours or len(values_of(ours, "beacon_bonus")) < 2:
+        lines += [
+            "### Beaconing",
+            "",
+            "Not in this sweep: it needs runs with beaconing on and off. Run "
+            "`xsycon sweep configs/beacon_sweep.toml --out beacon.csv` and `xsycon report beacon.csv`.",
+            "",
+        ]
+    if "beacon_bonus" in ours and len(values_of(ours, "beacon_bonus")) > 1:
         e = beacon_effect(ours)
         lines += [
             f"### Beaconing (beacon_bonus 4 minus 0, {e['pairs']} paired runs)",
@@ -114,7 +132,7 @@ def report(runs_csv: str | os.PathLike[str], reference: str | os.PathLike[str] |
     f1r = f1_misses_rise_with_kappa(ref) if ref is not None else {}
     for k, v in f1_misses_rise_with_kappa(ours).items():
         r = f1r.get(k, float("nan"))
-        lines.append(f"| {k:g} | {v:.4f} | {r:.4f} |" if np.isfinite(r) else f"| {k:g} | {v:.4f} | no runs |")
+        lines.append(f"| {k:g} | {v:.4f} | {_ref(r)} |")
     for kappa in [1.2] + ([1.6] if ref is not None else []):
         lines += [
             "",
@@ -126,7 +144,7 @@ def report(runs_csv: str | os.PathLike[str], reference: str | os.PathLike[str] |
         f2r = f2_saturation(ref, kappa) if ref is not None else {}
         for c, (t, m) in f2_saturation(ours, kappa).items():
             tr, mr = f2r.get(c, (float("nan"), float("nan")))
-            lines.append(f"| {c:g} | {t:.4f} | {m:.4f} | {tr:.4f} | {mr:.4f} |")
+            lines.append(f"| {c:g} | {_cell(t)} | {_cell(m)} | {_ref(tr)} | {_ref(mr)} |")
     f3 = f3_arrivals_reduce_misses(ours)
     fewer = [x for x in f3 if x["high"] < x["low"]]
     lines += [
@@ -149,7 +167,10 @@ def report(runs_csv: str | os.PathLike[str], reference: str | os.PathLike[str] |
     a, b = f4_stable_share(ours, 1.2), f4_stable_share(ours, 1.6)
     c = f4_stable_share(ref, 1.6) if ref is not None else {}
     for h in a:
-        lines.append(f"| {h:g} | {a[h]:.3f} | {b.get(h, float('nan')):.3f} | {c.get(h, float('nan')):.3f} |")
+        nan = float("nan")
+        lines.append(
+            f"| {h:g} | {_cell(a[h], '{:.3f}')} | {_cell(b.get(h, nan), '{:.3f}')} | {_ref(c.get(h, nan), '{:.3f}')} |"
+        )
     bc = bound_check(ours)
     lines += [
         "",

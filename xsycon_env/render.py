@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -98,29 +99,69 @@ class Window:
         self._pg.display.quit()
 
 
+ANIMATION_SUFFIXES = (".gif", ".mp4")
+
+
+def check_animation_path(path: str | os.PathLike[str]) -> Path:
+    """Check, before any frame is drawn, that ``path`` can be written: a .gif, or an
+    .mp4 with the ffmpeg program available. Raises ValueError or RuntimeError."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in ANIMATION_SUFFIXES:
+        raise ValueError(f"{path}: expected a .gif or .mp4 file name")
+    if suffix == ".mp4":
+        from matplotlib import animation
+
+        if not animation.writers.is_available("ffmpeg"):
+            raise RuntimeError(
+                f"{path}: writing .mp4 needs the ffmpeg program on PATH (apt-get install ffmpeg); or write a .gif"
+            )
+    return path
+
+
+def annotate(img: np.ndarray, title: str, tick: int) -> np.ndarray:
+    """``img`` with a banner above it: the title, the tick counter and a legend of the
+    colours (so that a frame read on its own says what it shows)."""
+    from PIL import Image, ImageDraw
+
+    banner_h = 30
+    h, w = img.shape[:2]
+    canvas = Image.new("RGB", (w, h + banner_h), (20, 20, 24))
+    canvas.paste(Image.fromarray(img), (0, banner_h))
+    draw = ImageDraw.Draw(canvas)
+    draw.text((4, 2), f"{title}   tick {tick}", fill=(235, 235, 235))
+    x = 4
+    for colour, name in (
+        (CARRIER_RGB, "carrier"),
+        (DEMAND_NEW_RGB, "demand"),
+        (DEMAND_BEACON_RGB, "beacon on"),
+        (BLOCKED_RGB, "blocked"),
+    ):
+        draw.rectangle((x, 17, x + 8, 25), fill=colour, outline=(200, 200, 200))
+        draw.text((x + 11, 15), name, fill=(210, 210, 210))
+        x += 14 + 7 * len(name)
+    draw.text((min(x, w - 90), 15), "heat: phi_de", fill=(210, 210, 210))
+    return np.asarray(canvas)
+
+
 def write_animation(frames: list[np.ndarray], path: str | os.PathLike[str], fps: int = 10) -> Path:
     """Write frames as an animated GIF (Pillow) or, for .mp4, a video (matplotlib + ffmpeg)."""
-    path = Path(path)
+    path = check_animation_path(path)
     if not frames:
         raise ValueError("write_animation: no frames")
     path.parent.mkdir(parents=True, exist_ok=True)
-    suffix = path.suffix.lower()
-    if suffix == ".gif":
+    if path.suffix.lower() == ".gif":
         from PIL import Image
 
         images = [Image.fromarray(f) for f in frames]
         images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
-    elif suffix == ".mp4":
+    else:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         from matplotlib import animation
 
-        if not animation.writers.is_available("ffmpeg"):
-            raise RuntimeError(
-                "writing .mp4 needs the ffmpeg program on PATH (apt-get install ffmpeg); or write a .gif"
-            )
         h, w = frames[0].shape[:2]
         fig = plt.figure(figsize=(w / 100, h / 100), dpi=100)
         ax = fig.add_axes((0, 0, 1, 1))
@@ -132,42 +173,47 @@ def write_animation(frames: list[np.ndarray], path: str | os.PathLike[str], fps:
                 im.set_data(f)
                 writer.grab_frame()
         plt.close(fig)
-    else:
-        raise ValueError(f"animation path {path}: expected a .gif or .mp4 file")
     return path
 
 
 def render_episode(
     config: Any,
-    policy: str,
+    act: Callable[[dict[str, np.ndarray]], dict[str, int]],
     out: str | os.PathLike[str],
     *,
     seed: int = 1,
     max_frames: int = 300,
     every: int = 2,
     fps: int = 15,
-) -> Path:
-    """Run one episode of ``xsycon_v0`` with ``policy`` (``greedy``, ``random`` or a saved
-    model) and write every ``every``-th tick (``max_frames`` frames at most) as an animation."""
+    label: str = "episode",
+) -> tuple[Path, int, bool]:
+    """Run one episode of ``xsycon_v0`` with ``act`` (a callable from the observation
+    dict to the action dict, e.g. a baselines policy's ``act_dict``) and write every
+    ``every``-th tick (``max_frames`` frames at most) as an animation, each frame titled
+    with ``label`` and its tick. Ctrl-C stops the episode and writes the frames drawn so
+    far. Returns (path, frames written, interrupted)."""
     from tqdm.auto import tqdm
 
-    from baselines import make_policy
     from xsycon_env.xsycon_v0 import parallel_env
 
-    pol = make_policy(policy, config, seed=seed)
-    observation = getattr(pol, "observation", None)
-    if observation is not None:
-        config = config.replace(observation=observation)  # a learned model's own inputs
+    for name, v in (("max_frames", max_frames), ("every", every), ("fps", fps)):
+        if not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name}: expected a whole number >= 1, got {v!r}")
+    check_animation_path(out)
     env = parallel_env(config, render_mode="rgb_array")
     obs, _ = env.reset(seed=seed)
-    frames = [env.render()]
-    tick = 0
-    with tqdm(total=max_frames, unit="frame", desc=f"render {Path(policy).stem}", mininterval=0.5) as bar:
-        while env.agents and len(frames) < max_frames:
-            obs, _, _, _, _ = env.step(pol.act_dict(obs))
-            tick += 1
-            if tick % every == 0:
-                frames.append(env.render())
-                bar.update(1)
+    frames = [annotate(env.render(), label, 0)]
+    tick, interrupted = 0, False
+    with tqdm(total=max_frames, unit="frame", desc=f"render {label}", mininterval=0.5) as bar:
+        bar.update(1)
+        try:
+            while env.agents and len(frames) < max_frames:
+                obs, _, _, _, _ = env.step(act(obs))
+                tick += 1
+                if tick % every == 0 or not env.agents:
+                    frames.append(annotate(env.render(), label, tick))
+                    bar.update(1)
+        except KeyboardInterrupt:
+            interrupted = True
     env.close()
-    return write_animation(frames, out, fps=fps)
+    return write_animation(frames, out, fps=fps), len(frames), interrupted

@@ -39,11 +39,10 @@ class VecEnv:
         threads: int = 0,
         **overrides: Any,
     ) -> None:
-        if not isinstance(num_worlds, (int, np.integer)) or num_worlds < 1:
-            raise ValueError(f"num_worlds: expected an integer >= 1, got {num_worlds!r}")
         self.config = resolve_config(config, overrides)
+        # The binding checks num_worlds, seed and threads (integers only, named errors).
+        self._worlds = _core.VecWorlds(self.config, num_worlds, seed, threads)
         self._seed = int(seed)
-        self._worlds = _core.VecWorlds(self.config, int(num_worlds), self._seed, int(threads))
         self.num_worlds = self._worlds.num_worlds
         self.num_carriers = self._worlds.num_carriers
         self.num_agents = self._worlds.num_agents
@@ -64,7 +63,7 @@ class VecEnv:
         if seed is None and not self._seeded_once:
             seed = self._seed
         self._seeded_once = True
-        self._worlds.reset(self.observations, None if seed is None else int(seed))
+        self._worlds.reset(self.observations, seed)
         self.terminated[:] = False
         self.truncated[:] = False
         return self.observations
@@ -75,6 +74,13 @@ class VecEnv:
             raise TypeError(f"actions: expected an integer array (dtype int64), got dtype {a.dtype}")
         if a.shape != (self.num_agents,):
             raise ValueError(f"actions: expected shape ({self.num_agents},) (num_worlds x num_carriers), got {a.shape}")
+        # Checked before the cast to int64, so that a huge unsigned value is named as it is.
+        bad = np.flatnonzero((a < 0) | (a >= _core.NUM_ACTIONS)) if a.size else ()
+        if len(bad):
+            k, c = int(bad[0]), self.num_carriers
+            raise ValueError(
+                f"agent {k} (world {k // c}, carrier {k % c}): action {a[k]} is not {_core.ACTION_EXPECTED}"
+            )
         return np.ascontiguousarray(a, dtype=np.int64)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import os
 from typing import Any
 
@@ -193,10 +194,9 @@ class XSyconParallelEnv(ParallelEnv):
         if seed is None and not self._seeded:
             seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
         if seed is not None:
-            if not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
+            # The binding checks the seed (an integer from 0 to 2**64 - 1, named errors).
+            self._world.reset(self._obs, seed)
             self._seeded = True
-            self._world.reset(self._obs, int(seed))
         else:
             self._world.reset(self._obs)
         self.agents = self.possible_agents[:]
@@ -228,9 +228,9 @@ class XSyconParallelEnv(ParallelEnv):
             if isinstance(v, np.ndarray) and v.shape == ():
                 v = v.item()
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
-                raise TypeError(f"actions[{a!r}]: expected an int in 0..{_core.NUM_ACTIONS - 1}, got {v!r}")
+                raise TypeError(f"actions[{a!r}]: expected {_core.ACTION_EXPECTED}, got {v!r}")
             if not 0 <= v < _core.NUM_ACTIONS:
-                raise ValueError(f"actions[{a!r}]: expected an int in 0..{_core.NUM_ACTIONS - 1}, got {v}")
+                raise ValueError(f"actions[{a!r}]: action {v} is not {_core.ACTION_EXPECTED}")
             out[self._index[a]] = v
         return out
 
@@ -284,6 +284,22 @@ class XSyconParallelEnv(ParallelEnv):
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> XSyconParallelEnv:
+        """A full copy mid-episode: world state, RNG streams, agents and buffers, so the
+        copy continues exactly as the original would (a viewer window is not copied)."""
+        other = XSyconParallelEnv.__new__(XSyconParallelEnv)
+        memo[id(self)] = other
+        for k, v in self.__dict__.items():
+            if k == "_world":
+                other._world = v.copy()
+            elif k == "_viewer":
+                other._viewer = None
+            elif isinstance(v, (np.ndarray, list, dict)):
+                other.__dict__[k] = copy.deepcopy(v, memo)
+            else:
+                other.__dict__[k] = v  # config, spaces, flags: immutable or shared on purpose
+        return other
 
     # Pickling (SuperSuit, multiprocessing): the config and render mode travel; the
     # unpickled env starts unreset, like a freshly constructed one.

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The reference defaults (SPEC section 2), the one copy of them.
-pub const PAPER_TOML: &str = include_str!("../../../configs/paper.toml");
+pub const PAPER_TOML: &str = include_str!("../../../xsycon_env/configs/paper.toml");
 
 /// Diffusion stencil (SPEC 4.5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -166,6 +166,58 @@ pub fn read_toml(path: &Path) -> Result<toml::Table> {
     text.parse::<toml::Table>().map_err(|e| Error::config(format!("{}: {e}", path.display())))
 }
 
+/// serde's messages in a user's words: an unknown key names the nearest known key
+/// instead of listing all of them, and Rust type names become plain words.
+fn plain_serde_message(message: &str) -> String {
+    // The TOML deserialiser appends "in `key`" lines; the caller names the key already.
+    let message = message.lines().next().unwrap_or(message).trim();
+    if let Some(rest) = message.strip_prefix("unknown field `") {
+        if let Some((field, expected)) = rest.split_once("`, expected one of ") {
+            let known: Vec<&str> = expected.split(", ").map(|k| k.trim_matches('`')).collect();
+            return match nearest_key(field, &known) {
+                Some(k) => format!("unknown key `{field}`; did you mean `{k}`?"),
+                None => format!("unknown key `{field}`; the keys are those of configs/paper.toml"),
+            };
+        }
+        if let Some((field, expected)) = rest.split_once("`, expected `") {
+            return format!("unknown key `{field}`; did you mean `{}`?", expected.trim_end_matches('`'));
+        }
+    }
+    let mut m = message.to_string();
+    for (rust, plain) in [
+        ("expected f64", "expected a number"),
+        ("expected u32", "expected a whole number from 0 to 4294967295"),
+        ("expected u64", "expected a whole number >= 0"),
+        ("expected a boolean", "expected true or false"),
+        ("floating point", "number"),
+    ] {
+        m = m.replace(rust, plain);
+    }
+    m
+}
+
+/// The known key closest to `key` by edit distance, if any is reasonably close.
+pub fn nearest_key<'a>(key: &str, known: &[&'a str]) -> Option<&'a str> {
+    known
+        .iter()
+        .map(|k| (strsim::damerau_levenshtein(key, k), *k))
+        .filter(|(d, k)| *d <= (k.len().max(key.len()) / 2).max(2))
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, k)| k)
+}
+
+/// A number as a person reads it: 0.2, 1e300 (not three hundred digits).
+fn num(v: f64) -> String {
+    if v != 0.0 && (v.abs() >= 1e9 || v.abs() < 1e-6) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// Largest value an output written as float32 (observations, rewards) may reach.
+const F32_LIMIT: f64 = f32::MAX as f64 / 16.0;
+
 impl Config {
     /// Build a config from overrides merged over the paper defaults, then validate it.
     pub fn from_table(overrides: toml::Table) -> Result<Config> {
@@ -174,10 +226,16 @@ impl Config {
         let de = toml::Value::Table(table);
         let cfg: Config = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
-            if path == "." || path.is_empty() {
-                Error::config(e.into_inner().to_string())
+            let message = plain_serde_message(&e.into_inner().to_string());
+            if let Some(rest) = message.strip_prefix("unknown key `") {
+                // The path ends in the unknown key itself: name it and its suggestion in full.
+                let parent = path.rsplit_once('.').map(|(p, _)| format!("{p}.")).unwrap_or_default();
+                let rest = rest.replace("did you mean `", &format!("did you mean `{parent}"));
+                Error::config(format!("unknown key `{parent}{rest}"))
+            } else if path == "." || path.is_empty() {
+                Error::config(message)
             } else {
-                Error::config(format!("key `{path}`: {}", e.into_inner()))
+                Error::config(format!("key `{path}`: {message}"))
             }
         })?;
         cfg.validate()?;
@@ -216,8 +274,8 @@ impl Config {
                 Err(Error::config(format!("key `{key}` = {value}: expected {allowed}")))
             }
         }
-        let unit = |key: &str, v: f64| check((0.0..=1.0).contains(&v), key, v, "a value in [0, 1]");
-        let nonneg = |key: &str, v: f64| check(v.is_finite() && v >= 0.0, key, v, "a finite value >= 0");
+        let unit = |key: &str, v: f64| check((0.0..=1.0).contains(&v), key, num(v), "a value in [0, 1]");
+        let nonneg = |key: &str, v: f64| check(v.is_finite() && v >= 0.0, key, num(v), "a finite value >= 0");
         check(self.world_width >= 3, "world_width", self.world_width, "at least 3")?;
         check(self.world_height >= 3, "world_height", self.world_height, "at least 3")?;
         check(self.world_width <= 4096, "world_width", self.world_width, "at most 4096")?;
@@ -290,13 +348,106 @@ impl Config {
                 "at most half of the {free} patches left free by the initial hazard, so carriers can be placed 1.0 apart"
             ),
         )?;
+        // Radii: beyond the world's diagonal every carrier is within reach already, so a
+        // larger value means nothing (and would overflow the patch arithmetic).
+        let diagonal = ((self.world_width as f64).powi(2) + (self.world_height as f64).powi(2)).sqrt();
+        for (k, v) in [("separation_radius", self.separation_radius), ("service_radius", self.service_radius)] {
+            check(v <= diagonal, k, num(v), &format!("at most the world's diagonal, {diagonal:.1}"))?;
+        }
+        // Demands sit one per free patch, and setup places them by rejection sampling, so
+        // the counts are bounded by what the world can hold.
+        check(
+            self.max_active_des as usize <= self.num_patches(),
+            "max_active_des",
+            self.max_active_des,
+            &format!("at most the number of patches, {}", self.num_patches()),
+        )?;
+        check(
+            (self.initial_des.min(self.max_active_des) as f64) <= (free * 0.5).max(1.0),
+            "initial_des",
+            self.initial_des,
+            &format!("at most half of the {free} patches left free by the initial hazard"),
+        )?;
         for (k, v) in [
             ("reward.work", self.reward.work),
             ("reward.completion", self.reward.completion),
             ("reward.miss", self.reward.miss),
             ("reward.energy", self.reward.energy),
         ] {
-            check(v.is_finite(), k, v, "a finite number")?;
+            check(v.is_finite(), k, num(v), "a finite number")?;
+        }
+        if self.observation.scale == ObsScale::Normalized {
+            check(
+                self.max_demand_source() > 0.0,
+                "observation.scale",
+                "\"normalized\"",
+                "s0 + alpha * u_max + beacon_bonus > 0 (phi_de is divided by it)",
+            )?;
+            check(
+                self.hz_source > 0.0,
+                "observation.scale",
+                "\"normalized\"",
+                "hz_source > 0 (phi_hz is divided by it)",
+            )?;
+        }
+        self.check_output_bounds()
+    }
+
+    /// The largest source a demand writes in one tick (SPEC 4.4): s0 + alpha u_max + beacon_bonus.
+    pub fn max_demand_source(&self) -> f64 {
+        self.s0 + self.alpha * self.u_max + self.beacon_bonus
+    }
+
+    /// An upper bound on phi_de over a run: every active demand writes at most
+    /// [`Config::max_demand_source`] per tick, diffusion conserves mass and decay removes
+    /// a share `decay_de` per tick, so the total mass, and so any patch, stays below
+    /// max_active_des * source * min(max_ticks + 1, 1 / decay_de).
+    pub fn phi_de_bound(&self) -> f64 {
+        let ticks = self.max_ticks as f64 + 1.0;
+        let horizon = if self.decay_de > 0.0 { ticks.min(1.0 / self.decay_de) } else { ticks };
+        self.max_active_des as f64 * self.max_demand_source() * horizon
+    }
+
+    /// Observations and rewards are float32: refuse configs whose outputs could leave
+    /// its range (they would turn into inf and then NaN in a learner).
+    fn check_output_bounds(&self) -> Result<()> {
+        let too_big = |key: &str, value: f64, what: &str, bound: f64| -> Result<()> {
+            if bound.is_finite() && bound <= F32_LIMIT {
+                Ok(())
+            } else {
+                Err(Error::config(format!(
+                    "key `{key}` = {}: too large; {what} could reach {bound:.3e}, beyond what float32 outputs hold ({:.1e})",
+                    num(value),
+                    f32::MAX
+                )))
+            }
+        };
+        let (de_scale, hz_scale) = match self.observation.scale {
+            ObsScale::Raw => (1.0, 1.0),
+            ObsScale::Normalized => (1.0 / self.max_demand_source(), 1.0 / self.hz_source),
+        };
+        // Gaussian noise: 40 sd is beyond any draw a run will ever make (P < 1e-300).
+        let noise = 40.0 * self.observation.field_noise;
+        too_big(
+            "observation.field_noise",
+            self.observation.field_noise,
+            "sensed fields",
+            noise * de_scale.max(hz_scale),
+        )?;
+        too_big("hz_source", self.hz_source, "phi_hz", (self.hz_source + noise) * hz_scale)?;
+        too_big("s0", self.s0, "phi_de", (self.phi_de_bound() + noise) * de_scale)?;
+        // A carrier's reward in one tick: work on every active demand, a share of each
+        // completion and miss, one move; with `team`, summed over carriers.
+        let demands = self.max_active_des as f64;
+        let carriers = if self.reward.team { self.num_carriers as f64 } else { 1.0 };
+        let r = &self.reward;
+        for (key, weight, per_tick) in [
+            ("reward.work", r.work, self.service_rate * demands),
+            ("reward.completion", r.completion, demands),
+            ("reward.miss", r.miss, demands),
+            ("reward.energy", r.energy, 1.0),
+        ] {
+            too_big(key, weight, "rewards", weight.abs() * per_tick * carriers * 4.0)?;
         }
         Ok(())
     }
@@ -332,13 +483,17 @@ mod tests {
     #[test]
     fn unknown_key_is_named() {
         let e = err_of("kapa = 1.0");
-        assert!(e.contains("kapa") && e.contains("kappa"), "{e}");
+        assert!(e.contains("`kapa`") && e.contains("did you mean `kappa`?"), "{e}");
+        assert!(!e.contains("world_width"), "lists every key instead of the nearest: {e}");
+        let e = err_of("[reward]\nteem = true");
+        assert!(e.contains("reward.teem") || e.contains("`teem`"), "{e}");
+        assert!(e.contains("did you mean `reward.team`?"), "{e}");
     }
 
     #[test]
     fn wrong_type_names_key() {
         let e = err_of("kappa = \"high\"");
-        assert!(e.contains("kappa") && e.contains("f64"), "{e}");
+        assert!(e.contains("kappa") && e.contains("a number") && !e.contains("f64"), "{e}");
     }
 
     #[test]
@@ -369,5 +524,42 @@ mod tests {
         let c = Config::default();
         let t: toml::Table = c.to_toml().parse().unwrap();
         assert_eq!(Config::from_table(t).unwrap(), c);
+    }
+}
+
+#[cfg(test)]
+mod bound_tests {
+    use super::*;
+
+    fn err_of(over: &str) -> String {
+        Config::from_table(over.parse().unwrap()).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn sizes_and_radii_are_bounded_by_the_world() {
+        let e = err_of("service_radius = 3e9");
+        assert!(e.contains("service_radius") && e.contains("diagonal") && e.contains("3e9"), "{e}");
+        assert!(err_of("separation_radius = 1e300").contains("1e300"));
+        assert!(err_of("max_active_des = 4294967295").contains("number of patches"));
+        assert!(err_of("initial_des = 1000\nmax_active_des = 1000").contains("initial_des"));
+        // The world's diagonal itself is allowed and must not break the spatial lookup.
+        let c = Config::from_table("service_radius = 46.0\nseparation_radius = 46.0".parse().unwrap()).unwrap();
+        let mut sim = crate::Simulation::new(c, 1, false).unwrap();
+        for _ in 0..20 {
+            sim.step();
+        }
+    }
+
+    #[test]
+    fn outputs_that_cannot_be_finite_float32_are_refused() {
+        assert!(err_of("[reward]\nwork = 1e39").contains("reward.work"));
+        assert!(err_of("[observation]\nfield_noise = 1e300").contains("observation.field_noise"));
+        assert!(err_of("hz_source = 1e300").contains("hz_source"));
+        assert!(err_of("s0 = 1e37").contains("phi_de"));
+        let e = err_of("s0 = 0.0\nalpha = 0.0\nbeacon_bonus = 0.0\n[observation]\nscale = \"normalized\"");
+        assert!(e.contains("observation.scale") && e.contains("divided"), "{e}");
+        // The paper's defaults are far inside every bound.
+        let c = Config::default();
+        assert!(c.phi_de_bound() < 1e5 && c.validate().is_ok());
     }
 }

@@ -142,13 +142,8 @@ impl EnvWorld {
             return Err(Error::Input("step() after the episode ended; call reset() first".into()));
         }
         for (i, (&a, slot)) in actions.iter().zip(self.actions.iter_mut()).enumerate() {
-            *slot = Action::from_index(a).ok_or_else(|| {
-                Error::Input(format!(
-                    "carrier {i}: action {a} is not in 0..{} (Discrete({}))",
-                    Action::COUNT,
-                    Action::COUNT
-                ))
-            })?;
+            *slot = Action::from_index(a)
+                .ok_or_else(|| Error::Input(format!("carrier {i}: action {a} is not {}", Action::EXPECTED)))?;
         }
         self.sim.move_with_actions(&self.actions)?;
         self.sim.finish_tick();
@@ -302,6 +297,12 @@ impl VecWorlds {
         if num_worlds == 0 {
             return Err(Error::Input("num_worlds must be at least 1".into()));
         }
+        // Each world, plus its final-observation buffer and the caller's buffers.
+        let obs_bytes = cfg.num_carriers as u128 * observation_size(&cfg) as u128 * 4 * 3;
+        crate::memory::check_fits(
+            num_worlds as u128 * (crate::memory::world_bytes(&cfg) as u128 + obs_bytes),
+            &format!("a batch of {num_worlds} worlds"),
+        )?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -378,10 +379,10 @@ impl VecWorlds {
         self.check_len("truncated", truncated.len(), a)?;
         if let Some((k, &bad)) = actions.iter().enumerate().find(|(_, &x)| !(0..Action::COUNT as i64).contains(&x)) {
             return Err(Error::Input(format!(
-                "agent {k} (world {}, carrier {}): action {bad} is not in 0..{}",
+                "agent {k} (world {}, carrier {}): action {bad} is not {}",
                 k / c,
                 k % c,
-                Action::COUNT
+                Action::EXPECTED
             )));
         }
         let (worlds, final_obs, finished) = (&mut self.worlds, &mut self.final_obs, &mut self.finished);

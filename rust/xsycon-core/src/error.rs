@@ -24,6 +24,9 @@ pub enum Error {
     /// A CSV or reference table is malformed.
     #[error("{path}: {message}")]
     Table { path: String, message: String },
+    /// The work would need more memory than this machine has (checked before allocating).
+    #[error("{0}")]
+    Memory(String),
     /// The caller asked to stop (for example Ctrl-C during a sweep).
     #[error("interrupted")]
     Interrupted,

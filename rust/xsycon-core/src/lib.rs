@@ -9,6 +9,7 @@ pub mod config;
 pub mod env;
 pub mod error;
 pub mod fields;
+pub mod memory;
 pub mod reference;
 pub mod runner;
 pub mod sim;

@@ -141,7 +141,8 @@ pub fn validate(
             settings.push(s);
         }
     }
-    let mut tasks = Vec::new();
+    crate::sweep::check_run_count(settings.len() as u128 * seeds.len() as u128)?;
+    let mut configs = Vec::new();
     for &(c, p, h, k) in &settings {
         let mut cfg = base.clone();
         cfg.num_carriers = c;
@@ -149,15 +150,14 @@ pub fn validate(
         cfg.hazard = h;
         cfg.kappa = k;
         cfg.validate()?;
-        for &seed in seeds {
-            tasks.push(RunTask { config: cfg.clone(), seed });
-        }
+        configs.push(cfg);
     }
-    let mut results: Vec<Option<Summary>> = vec![None; tasks.len()];
+    let total = configs.len() * seeds.len();
+    let task = |i: usize| RunTask { config: &configs[i / seeds.len()], seed: seeds[i % seeds.len()] };
+    let mut results: Vec<Option<Summary>> = vec![None; total];
     let mut failure: Option<Error> = None;
-    let total = tasks.len();
     let mut done = 0;
-    let outcome = run_parallel(&tasks, jobs, |event| {
+    let outcome = run_parallel(total, jobs, task, |event| {
         if let Some((i, r)) = event {
             done += 1;
             match r {
@@ -222,6 +222,8 @@ mod tests {
     fn reads_the_calibration_table() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/netlogo_runs_calibration.csv");
         if !path.exists() {
+            // Outside CI a checkout may lack shared/; in CI the fidelity check must run.
+            assert!(std::env::var_os("CI").is_none(), "CI: the reference table {} is missing", path.display());
             eprintln!("skipping: {} not present", path.display());
             return;
         }

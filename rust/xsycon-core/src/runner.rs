@@ -11,21 +11,30 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 /// One run to do: a config and a seed.
-#[derive(Debug, Clone)]
-pub struct RunTask {
-    pub config: Config,
+#[derive(Debug, Clone, Copy)]
+pub struct RunTask<'a> {
+    pub config: &'a Config,
     pub seed: u64,
 }
 
-/// Run `tasks` on `jobs` threads. `on_event(Some((index, result)))` is called on the
-/// calling thread for each finished run, in completion order, and `on_event(None)` at
-/// least every 100 ms while waiting (for Ctrl-C checks). Returning `Break` stops new runs from
-/// starting; the function then returns `Err(Error::Interrupted)` after handing over
-/// the runs in flight. Each run is independent and seeded, so results do not depend
-/// on `jobs`.
-pub fn run_parallel(
-    tasks: &[RunTask],
+impl RunTask<'_> {
+    /// Set up and run to the end.
+    pub fn run(&self) -> Result<Summary> {
+        Simulation::new(self.config.clone(), self.seed, false).map(|mut s| s.run())
+    }
+}
+
+/// Run tasks `0..count` (`task(i)` names run `i`) on `jobs` threads. `on_event(Some((i,
+/// result)))` is called on the calling thread for each finished run, in completion
+/// order, and `on_event(None)` at least every 100 ms while waiting (for Ctrl-C checks).
+/// Returning `Break` stops new runs from starting; the function then returns
+/// `Err(Error::Interrupted)` after handing over the runs in flight. Each run is
+/// independent and seeded, so results do not depend on `jobs`. Tasks are made one at a
+/// time as workers take them, so a long task list costs no memory up front.
+pub fn run_parallel<'a>(
+    count: usize,
     jobs: usize,
+    task: impl Fn(usize) -> RunTask<'a> + Sync,
     mut on_event: impl FnMut(Option<(usize, Result<Summary>)>) -> ControlFlow<()>,
 ) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
@@ -36,17 +45,15 @@ pub fn run_parallel(
     let (tx, rx) = mpsc::channel::<(usize, Result<Summary>)>();
     let mut stopped = false;
     std::thread::scope(|scope| {
-        let cancel = &cancel;
+        let (cancel, task) = (&cancel, &task);
         scope.spawn(move || {
             pool.install(|| {
                 use rayon::prelude::*;
-                (0..tasks.len()).into_par_iter().for_each_with(tx, |tx, i| {
+                (0..count).into_par_iter().for_each_with(tx, |tx, i| {
                     if cancel.load(Ordering::Relaxed) {
                         return;
                     }
-                    let t = &tasks[i];
-                    let result = Simulation::new(t.config.clone(), t.seed, false).map(|mut s| s.run());
-                    let _ = tx.send((i, result));
+                    let _ = tx.send((i, task(i).run()));
                 });
             });
         });

@@ -37,6 +37,8 @@ pub enum Action {
 
 impl Action {
     pub const COUNT: usize = 7;
+    /// How every error about a bad action names the valid ones.
+    pub const EXPECTED: &'static str = "an integer from 0 to 6 (Discrete(7))";
     pub fn from_index(a: i64) -> Option<Action> {
         Some(match a {
             0 => Action::Stay,
@@ -298,6 +300,7 @@ impl Simulation {
     /// urgency and field update. `record_events` keeps the per-demand log.
     pub fn new(cfg: Config, seed: u64, record_events: bool) -> Result<Simulation> {
         cfg.validate()?;
+        crate::memory::check_fits(crate::memory::world_bytes(&cfg) as u128, "one world of this config")?;
         let torus = Torus::shared(cfg.world_width as usize, cfg.world_height as usize);
         let n = torus.num_patches();
         let c = cfg.num_carriers as usize;

@@ -5,7 +5,7 @@ use crate::config::{merge_tables, read_toml, Config};
 use crate::error::{Error, Result};
 use crate::runner::{run_parallel, RunTask};
 use crate::sim::Summary;
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
@@ -13,6 +13,21 @@ use std::path::{Path, PathBuf};
 pub const PARAM_COLUMNS: [&str; 4] = ["num_carriers", "p_new_de", "hazard", "kappa"];
 /// Count columns after `seed`.
 pub const COUNT_COLUMNS: [&str; 4] = ["ticks", "spawned", "served", "missed"];
+
+/// The most runs one sweep may have. A finished sweep is sorted into grid order in
+/// memory (about 150 bytes a row), so this keeps that step within a few GB; split a
+/// larger study into several sweep files.
+pub const MAX_RUNS: u128 = 10_000_000;
+
+/// Err naming the cap when `runs` exceed [`MAX_RUNS`].
+pub fn check_run_count(runs: u128) -> Result<()> {
+    if runs > MAX_RUNS {
+        return Err(Error::config(format!(
+            "{runs} runs is more than one sweep may have ({MAX_RUNS}); use fewer seeds or grid values, or split it into several sweeps"
+        )));
+    }
+    Ok(())
+}
 
 /// A sweep: base overrides, a grid and seeds.
 #[derive(Debug, Clone)]
@@ -32,29 +47,50 @@ pub struct Setting {
     pub values: Vec<toml::Value>,
 }
 
+/// `count` consecutive seeds from `start`, refused before allocating when too many.
+pub fn seed_range(start: u64, count: u64) -> Result<Vec<u64>> {
+    if count == 0 {
+        return Err(Error::config("seeds: expected at least 1"));
+    }
+    check_run_count(count as u128)?;
+    let end = start.checked_add(count - 1).ok_or_else(|| {
+        Error::config(format!("seeds: {count} seeds from {start} go past the largest seed, {}", u64::MAX))
+    })?;
+    Ok((start..=end).collect())
+}
+
 impl SweepSpec {
     /// Read a sweep file: a `[sweep]` table with `seeds` (a count, from `seed_start`,
     /// default 1, or a list), optional `base` (a config file, relative to this one) and
     /// `[sweep.grid]` (key = list of values); every other key overrides the config.
     pub fn load(path: &Path) -> Result<SweepSpec> {
-        let mut table = read_toml(path)?;
-        let named = |m: String| Error::config(format!("{}: {m}", path.display()));
+        let table = read_toml(path)?;
+        let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        Self::from_table(table, &dir).map_err(|e| match e {
+            Error::Config(m) => Error::config(format!("{}: {m}", path.display())),
+            e => e,
+        })
+    }
+
+    /// A sweep from a parsed sweep table (what [`SweepSpec::load`] reads); `base` paths
+    /// are relative to `dir`.
+    pub fn from_table(mut table: toml::Table, dir: &Path) -> Result<SweepSpec> {
+        let named = |m: &dyn std::fmt::Display| Error::config(m.to_string());
         let sweep = match table.remove("sweep") {
             Some(toml::Value::Table(t)) => t,
-            Some(_) => return Err(named("`sweep` must be a table".into())),
-            None => return Err(named("no [sweep] table (a sweep file needs [sweep] and [sweep.grid])".into())),
+            Some(_) => return Err(named(&"`sweep` must be a table")),
+            None => return Err(named(&"no [sweep] table (a sweep file needs [sweep] and [sweep.grid])")),
         };
         let mut base = toml::Table::new();
         for (key, value) in &sweep {
             match key.as_str() {
                 "base" => {
-                    let rel = value.as_str().ok_or_else(|| named("`sweep.base` must be a path string".into()))?;
-                    let dir = path.parent().unwrap_or(Path::new("."));
+                    let rel = value.as_str().ok_or_else(|| named(&"`sweep.base` must be a path string"))?;
                     base = read_toml(&dir.join(rel))?;
                 }
                 "seeds" | "seed_start" | "grid" => {}
                 other => {
-                    return Err(named(format!(
+                    return Err(named(&format!(
                         "unknown key `sweep.{other}`; expected one of `base`, `seeds`, `seed_start`, `grid`"
                     )))
                 }
@@ -63,68 +99,94 @@ impl SweepSpec {
         merge_tables(&mut base, table);
         let seed_start = match sweep.get("seed_start") {
             None => 1,
-            Some(v) => {
-                v.as_integer()
-                    .filter(|&s| s >= 0)
-                    .ok_or_else(|| named("`sweep.seed_start` must be an integer >= 0".into()))? as u64
-            }
+            Some(v) => v
+                .as_integer()
+                .filter(|&s| s >= 0)
+                .ok_or_else(|| named(&"`sweep.seed_start` must be an integer >= 0"))? as u64,
         };
         let seeds = match sweep.get("seeds") {
-            None => (seed_start..seed_start + 10).collect(),
-            Some(toml::Value::Integer(n)) if *n >= 1 => (seed_start..seed_start + *n as u64).collect(),
-            Some(toml::Value::Array(a)) => a
-                .iter()
-                .map(|v| v.as_integer().filter(|&s| s >= 0).map(|s| s as u64))
-                .collect::<Option<Vec<u64>>>()
-                .ok_or_else(|| named("`sweep.seeds` list must hold integers >= 0".into()))?,
-            Some(_) => return Err(named("`sweep.seeds` must be a count >= 1 or a list of seeds".into())),
+            None => seed_range(seed_start, 10)?,
+            Some(toml::Value::Integer(n)) if *n >= 1 => seed_range(seed_start, *n as u64).map_err(|e| match e {
+                Error::Config(m) => named(&format!("`sweep.seeds` = {n}: {m}")),
+                e => e,
+            })?,
+            Some(toml::Value::Array(a)) if a.is_empty() => {
+                return Err(named(&"`sweep.seeds` is an empty list: a sweep needs at least one seed"))
+            }
+            Some(toml::Value::Array(a)) => {
+                check_run_count(a.len() as u128)?;
+                let seeds = a
+                    .iter()
+                    .map(|v| v.as_integer().filter(|&s| s >= 0).map(|s| s as u64))
+                    .collect::<Option<Vec<u64>>>()
+                    .ok_or_else(|| named(&"`sweep.seeds` list must hold integers >= 0"))?;
+                if let Some(d) = first_duplicate(seeds.iter().map(|s| s.to_string())) {
+                    return Err(named(&format!("`sweep.seeds` lists seed {d} twice (it would give duplicate rows)")));
+                }
+                seeds
+            }
+            Some(v) => return Err(named(&format!("`sweep.seeds` = {v}: expected a count >= 1 or a list of seeds"))),
         };
         let mut grid = Vec::new();
         match sweep.get("grid") {
-            Some(toml::Value::Table(g)) => {
-                flatten_grid("", g, &mut grid).map_err(named)?;
-            }
+            Some(toml::Value::Table(g)) => flatten_grid("", g, &mut grid).map_err(|m| named(&m))?,
             None => {}
-            Some(_) => return Err(named("`sweep.grid` must be a table of lists".into())),
+            Some(_) => return Err(named(&"`sweep.grid` must be a table of lists")),
+        }
+        for (key, values) in &grid {
+            if let Some(d) = first_duplicate(values.iter().map(format_value)) {
+                return Err(named(&format!("`sweep.grid.{key}` lists {d} twice (it would give duplicate rows)")));
+            }
         }
         let spec = SweepSpec { base, grid, seeds };
-        spec.settings().map_err(|e| match e {
-            Error::Config(m) => named(m),
-            e => e,
-        })?;
+        check_run_count(spec.num_settings() * spec.seeds.len() as u128)?;
+        spec.settings()?;
         Ok(spec)
+    }
+
+    /// Replace the seeds by `count` seeds from the first one (the CLI's `--seeds N`).
+    pub fn with_seed_count(mut self, count: u64) -> Result<SweepSpec> {
+        let start = self.seeds.first().copied().unwrap_or(1);
+        self.seeds = seed_range(start, count)?;
+        check_run_count(self.num_settings() * self.seeds.len() as u128)?;
+        Ok(self)
+    }
+
+    /// Number of settings of the grid (the product of the value counts).
+    pub fn num_settings(&self) -> u128 {
+        self.grid.iter().fold(1u128, |n, (_, v)| n.saturating_mul(v.len() as u128))
+    }
+
+    /// Number of runs: settings x seeds.
+    pub fn num_runs(&self) -> u128 {
+        self.num_settings() * self.seeds.len() as u128
     }
 
     /// Every setting of the grid, first key outermost; each config validated.
     pub fn settings(&self) -> Result<Vec<Setting>> {
-        let mut combos: Vec<Vec<toml::Value>> = vec![Vec::new()];
-        for (_, values) in &self.grid {
-            combos = combos
-                .into_iter()
-                .flat_map(|prefix| {
-                    values.iter().map(move |v| {
-                        let mut c = prefix.clone();
-                        c.push(v.clone());
-                        c
-                    })
-                })
-                .collect();
-        }
-        combos
-            .into_iter()
-            .map(|values| {
-                let mut table = self.base.clone();
-                let over = crate::config::overrides_table(
-                    self.grid.iter().map(|(k, _)| k.clone()).zip(values.iter().cloned()),
-                );
-                merge_tables(&mut table, over);
-                let config = Config::from_table(table).map_err(|e| match e {
-                    Error::Config(m) => Error::config(format!("setting {}: {m}", describe(&self.grid, &values))),
-                    e => e,
-                })?;
-                Ok(Setting { config, values })
-            })
-            .collect()
+        self.settings_iter().collect()
+    }
+
+    /// The settings one by one, in grid order (first key outermost).
+    pub fn settings_iter(&self) -> impl Iterator<Item = Result<Setting>> + '_ {
+        let n = self.num_settings() as usize;
+        (0..n).map(move |mut i| {
+            // Mixed-radix digits of i, last grid key fastest.
+            let mut values = vec![toml::Value::Boolean(false); self.grid.len()];
+            for (slot, (_, options)) in values.iter_mut().zip(&self.grid).rev() {
+                *slot = options[i % options.len()].clone();
+                i /= options.len();
+            }
+            let mut table = self.base.clone();
+            let over =
+                crate::config::overrides_table(self.grid.iter().map(|(k, _)| k.clone()).zip(values.iter().cloned()));
+            merge_tables(&mut table, over);
+            let config = Config::from_table(table).map_err(|e| match e {
+                Error::Config(m) => Error::config(format!("setting {}: {m}", describe(&self.grid, &values))),
+                e => e,
+            })?;
+            Ok(Setting { config, values })
+        })
     }
 
     /// The CSV header: parameters, seed, counts, metrics, then other swept keys.
@@ -198,7 +260,10 @@ pub fn row_cells(config: &Config, seed: u64, s: &Summary, extra_keys: &[String])
 pub struct SweepOptions {
     pub out: PathBuf,
     pub jobs: usize,
+    /// Keep the rows already in `out` (made by this same sweep) and run only the rest.
     pub resume: bool,
+    /// Start over even if `out` already holds rows.
+    pub force: bool,
 }
 
 /// What a sweep did.
@@ -207,16 +272,59 @@ pub struct SweepReport {
     pub total: usize,
     pub skipped: usize,
     pub written: usize,
+    /// A last row cut short by an earlier interruption, dropped and run again.
+    pub torn_rows_dropped: usize,
     /// Runs that failed, with their setting, seed and error.
     pub failures: Vec<String>,
     pub interrupted: bool,
 }
 
+/// The file beside a sweep's CSV that says which sweep made it: `runs.csv.sweep.toml`.
+pub fn fingerprint_path(out: &Path) -> PathBuf {
+    let mut name = out.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".sweep.toml");
+    out.with_file_name(name)
+}
+
+impl SweepSpec {
+    /// What identifies this sweep's rows: the core's version, the columns, the resolved
+    /// config of the first setting (every other setting differs from it only in the
+    /// grid's keys), the grid and the seeds, as a TOML document.
+    pub fn description(&self) -> Result<String> {
+        let first = self.settings_iter().next().transpose()?.map(|s| s.config);
+        let mut doc = toml::Table::new();
+        doc.insert("xsycon_core".into(), toml::Value::String(env!("CARGO_PKG_VERSION").into()));
+        doc.insert("columns".into(), toml::Value::Array(self.columns().into_iter().map(toml::Value::String).collect()));
+        let seeds = match self.seeds.as_slice() {
+            [a, .., b]
+                if (b - a) as usize + 1 == self.seeds.len() && self.seeds.windows(2).all(|w| w[1] == w[0] + 1) =>
+            {
+                format!("{a}..={b}")
+            }
+            s => format!("{s:?}"),
+        };
+        doc.insert("seeds".into(), toml::Value::String(seeds));
+        let mut grid = toml::Table::new();
+        for (k, v) in &self.grid {
+            grid.insert(k.clone(), toml::Value::Array(v.clone()));
+        }
+        doc.insert("grid".into(), toml::Value::Table(grid));
+        if let Some(c) = first {
+            doc.insert("first_setting".into(), toml::Value::try_from(&c).expect("config serialises"));
+        }
+        Ok(toml::to_string(&doc).expect("description serialises"))
+    }
+}
+
 /// Run a sweep, writing each row as its run finishes (flushed, so an interrupted sweep
-/// keeps every finished row). With `resume`, rows already in `out` are kept and their
-/// runs skipped. Once every run is in, the file is rewritten in grid order, so the same
-/// sweep gives the same file whatever `jobs` is. `progress(done, total)` is called after
-/// each run and on idle; returning `Break` stops the sweep (as Ctrl-C does).
+/// keeps every finished row). Beside `out` a fingerprint file records which sweep made
+/// it. `out` must not hold rows already unless `resume` (then its rows are kept, never
+/// rewritten, and their runs skipped; a different sweep's file is refused, and a last
+/// row cut short by an interruption is dropped and run again) or `force` (start over).
+/// Once every run is in, the file is rewritten in grid order (to a temporary file,
+/// then renamed), so the same sweep gives the same file whatever `jobs` is.
+/// `progress(done, total)` is called after each run and on idle; returning `Break`
+/// stops the sweep (as Ctrl-C does).
 pub fn run_sweep(
     spec: &SweepSpec,
     opts: &SweepOptions,
@@ -225,50 +333,87 @@ pub fn run_sweep(
     let settings = spec.settings()?;
     let columns = spec.columns();
     let extra = spec.extra_keys();
-    let mut tasks = Vec::new();
-    let mut keys = Vec::new();
-    for s in &settings {
-        for &seed in &spec.seeds {
-            let cells = row_cells(&s.config, seed, &Summary::empty(), &extra);
-            keys.push(row_key(&cells, columns.len()));
-            tasks.push(RunTask { config: s.config.clone(), seed });
-        }
-    }
+    let per = spec.seeds.len();
+    let total = settings.len() * per;
+    let index = RunIndex::new(spec, &settings, &extra);
     let out = &opts.out;
-    let mut done_keys: HashSet<String> = HashSet::new();
-    let mut kept_rows: Vec<Vec<String>> = Vec::new();
-    if opts.resume && out.exists() {
-        kept_rows = read_rows(out, &columns)?;
-        done_keys = kept_rows.iter().map(|r| row_key(r, columns.len())).collect();
+    let meta_path = fingerprint_path(out);
+    let description = spec.description()?;
+    let table_err = |m: String| Error::Table { path: out.display().to_string(), message: m };
+
+    let mut done = vec![false; total];
+    let mut report = SweepReport { total, ..Default::default() };
+    let existing = out.exists() && std::fs::metadata(out).map(|m| m.len() > 0).unwrap_or(false);
+    let append = existing && opts.resume && !opts.force;
+    if existing && !opts.resume && !opts.force {
+        return Err(table_err(
+            "already exists; pass --resume to finish it (keeping its rows) or --force to overwrite it".into(),
+        ));
+    }
+    if append {
+        match std::fs::read_to_string(&meta_path) {
+            Ok(previous) if previous == description => {}
+            Ok(previous) => {
+                return Err(table_err(format!(
+                    "cannot resume: it was made by a different sweep ({}); rerun with --force to start over",
+                    describe_difference(&previous, &description)
+                )))
+            }
+            Err(_) => {
+                return Err(table_err(format!(
+                    "cannot resume: {} is missing, so which sweep made this file is unknown; rerun with --force to start over",
+                    meta_path.display()
+                )))
+            }
+        }
+        let (rows, torn) = read_rows(out, &columns)?;
+        report.torn_rows_dropped = torn;
+        for (line, r) in rows.iter().enumerate() {
+            let k = index
+                .rank(r)
+                .ok_or_else(|| table_err(format!("cannot resume: row {} is not a run of this sweep", line + 2)))?;
+            if done[k] {
+                return Err(table_err(format!("cannot resume: row {} repeats an earlier run", line + 2)));
+            }
+            done[k] = true;
+            report.skipped += 1;
+        }
     }
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
-    // (Re)write the header and any rows kept from before, then append as runs finish.
-    let file = std::fs::File::create(out).map_err(|e| Error::io(out, e))?;
-    let mut writer = csv::Writer::from_writer(std::io::BufWriter::new(file));
-    let csv_err = |e: csv::Error| Error::Table { path: out.display().to_string(), message: e.to_string() };
-    writer.write_record(&columns).map_err(csv_err)?;
-    for r in &kept_rows {
-        writer.write_record(r).map_err(csv_err)?;
+    if !append {
+        write_atomically(&meta_path, description.as_bytes())?;
     }
-    writer.flush().map_err(|e| Error::io(out, e))?;
+    let file = if append {
+        std::fs::OpenOptions::new().append(true).open(out).map_err(|e| Error::io(out, e))?
+    } else {
+        std::fs::File::create(out).map_err(|e| Error::io(out, e))?
+    };
+    let mut writer = csv::WriterBuilder::new().has_headers(false).from_writer(std::io::BufWriter::new(file));
+    let csv_err = |e: csv::Error| Error::Table { path: out.display().to_string(), message: e.to_string() };
+    if !append {
+        writer.write_record(&columns).map_err(csv_err)?;
+        writer.flush().map_err(|e| Error::io(out, e))?;
+    }
 
-    let todo: Vec<usize> = (0..tasks.len()).filter(|&i| !done_keys.contains(&keys[i])).collect();
-    let todo_tasks: Vec<RunTask> = todo.iter().map(|&i| tasks[i].clone()).collect();
-    let mut report = SweepReport { total: tasks.len(), skipped: tasks.len() - todo.len(), ..Default::default() };
-    let mut done = report.skipped;
-    let total = tasks.len();
+    let todo: Vec<usize> = (0..total).filter(|&i| !done[i]).collect();
+    drop(done);
+    let mut finished = report.skipped;
     let mut write_error: Option<Error> = None;
-    let result = run_parallel(&todo_tasks, opts.jobs, |event| {
+    let task = |k: usize| {
+        let i = todo[k];
+        RunTask { config: &settings[i / per].config, seed: spec.seeds[i % per] }
+    };
+    let result = run_parallel(todo.len(), opts.jobs, task, |event| {
         let Some((k, r)) = event else {
-            return progress(done, total);
+            return progress(finished, total);
         };
-        let t = &todo_tasks[k];
-        done += 1;
+        let (i, t) = (todo[k], task(k));
+        finished += 1;
         match r {
             Ok(summary) => {
-                let cells = row_cells(&t.config, t.seed, &summary, &extra);
+                let cells = row_cells(t.config, t.seed, &summary, &extra);
                 let w = writer
                     .write_record(&cells)
                     .map_err(csv_err)
@@ -280,11 +425,11 @@ pub fn run_sweep(
                 report.written += 1;
             }
             Err(e) => {
-                let s = &settings[todo[k] / spec.seeds.len()];
+                let s = &settings[i / per];
                 report.failures.push(format!("{} seed={}: {e}", describe(&spec.grid, &s.values), t.seed));
             }
         }
-        progress(done, total)
+        progress(finished, total)
     });
     drop(writer);
     if let Some(e) = write_error {
@@ -296,61 +441,217 @@ pub fn run_sweep(
         Ok(()) => {}
     }
     if !report.interrupted && report.failures.is_empty() {
-        sort_rows_into_grid_order(out, &columns, &keys)?;
+        sort_rows_into_grid_order(out, &columns, &index)?;
     }
     Ok(report)
 }
 
-fn row_key(cells: &[String], ncols: usize) -> String {
-    // Parameters, seed and the extra swept columns identify a run.
-    let n_fixed = PARAM_COLUMNS.len() + 1;
-    let n_extra_start = n_fixed + COUNT_COLUMNS.len() + Summary::METRICS.len();
-    let mut key: Vec<&str> = cells[..n_fixed].iter().map(|s| s.as_str()).collect();
-    key.extend(cells[n_extra_start..ncols].iter().map(|s| s.as_str()));
+/// Which run of the sweep a row is: (setting, seed) from its key cells.
+struct RunIndex {
+    setting_of: HashMap<String, usize>,
+    seed_of: HashMap<u64, usize>,
+    per: usize,
+}
+
+impl RunIndex {
+    fn new(spec: &SweepSpec, settings: &[Setting], extra: &[String]) -> RunIndex {
+        let setting_of = settings
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (setting_key(&row_cells(&s.config, 0, &Summary::empty(), extra)), i))
+            .collect();
+        let seed_of = spec.seeds.iter().enumerate().map(|(i, &s)| (s, i)).collect();
+        RunIndex { setting_of, seed_of, per: spec.seeds.len() }
+    }
+
+    /// The row's place in grid order (setting-major, then seed), if it is a run of this sweep.
+    fn rank(&self, cells: &[String]) -> Option<usize> {
+        let setting = *self.setting_of.get(&setting_key(cells))?;
+        let seed: u64 = cells.get(PARAM_COLUMNS.len())?.parse().ok()?;
+        Some(setting * self.per + *self.seed_of.get(&seed)?)
+    }
+}
+
+/// The cells that identify a row's setting: the parameters and the extra swept columns.
+fn setting_key(cells: &[String]) -> String {
+    let n_extra_start = PARAM_COLUMNS.len() + 1 + COUNT_COLUMNS.len() + Summary::METRICS.len();
+    let mut key: Vec<&str> = cells[..PARAM_COLUMNS.len()].iter().map(|s| s.as_str()).collect();
+    key.extend(cells[n_extra_start.min(cells.len())..].iter().map(|s| s.as_str()));
     key.join("\u{1f}")
 }
 
-/// Read the complete rows of an existing sweep CSV whose header is `columns`; a last
-/// line cut short by an interruption is dropped.
-fn read_rows(path: &Path, columns: &[String]) -> Result<Vec<Vec<String>>> {
+fn first_duplicate(items: impl Iterator<Item = String>) -> Option<String> {
+    let mut seen = HashSet::new();
+    items.into_iter().find(|x| !seen.insert(x.clone()))
+}
+
+/// The first line where two fingerprint documents differ, for the refusal message.
+fn describe_difference(previous: &str, current: &str) -> String {
+    let (a, b): (Vec<&str>, Vec<&str>) = (previous.lines().collect(), current.lines().collect());
+    for i in 0..a.len().max(b.len()) {
+        let (x, y) = (a.get(i).copied().unwrap_or(""), b.get(i).copied().unwrap_or(""));
+        if x != y {
+            return format!("it has `{}`, this sweep has `{}`", x.trim(), y.trim());
+        }
+    }
+    "its fingerprint differs".into()
+}
+
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut tmp = path.as_os_str().to_os_string();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// Read the rows of an existing sweep CSV whose header is `columns`. A last line
+/// without its newline was cut short by an interruption: it is cut off the file (so
+/// appending continues on a clean line) and its run is done again; the count of such
+/// rows is returned. Any other malformed row is an error: the file is not this
+/// sweep's, or it was damaged, and resuming into it could hide that.
+fn read_rows(path: &Path, columns: &[String]) -> Result<(Vec<Vec<String>>, usize)> {
     let table_err = |m: String| Error::Table { path: path.display().to_string(), message: m };
-    let mut reader = csv::ReaderBuilder::new().flexible(true).from_path(path).map_err(|e| table_err(e.to_string()))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    let torn = usize::from(complete < bytes.len());
+    if torn > 0 {
+        let f = std::fs::OpenOptions::new().write(true).open(path).map_err(|e| Error::io(path, e))?;
+        f.set_len(complete as u64).map_err(|e| Error::io(path, e))?;
+    }
+    let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(&bytes[..complete]);
     let header: Vec<String> =
         reader.headers().map_err(|e| table_err(e.to_string()))?.iter().map(String::from).collect();
     if header != columns {
         return Err(table_err(format!("cannot resume: its columns {header:?} differ from this sweep's {columns:?}")));
     }
     let mut rows = Vec::new();
-    for rec in reader.records() {
-        match rec {
-            Ok(r) if r.len() == columns.len() && r.iter().all(|c| !c.is_empty()) => {
-                rows.push(r.iter().map(String::from).collect())
-            }
-            _ => {}
+    for (line, rec) in reader.records().enumerate() {
+        let r = rec.map_err(|e| table_err(e.to_string()))?;
+        if r.len() != columns.len() || r.iter().any(|c| c.is_empty()) {
+            return Err(table_err(format!(
+                "row {} has {} cells (some empty?), expected {}: the file is damaged; rerun with --force to start over",
+                line + 2,
+                r.len(),
+                columns.len()
+            )));
         }
+        rows.push(r.iter().map(String::from).collect());
     }
-    Ok(rows)
+    Ok((rows, torn))
 }
 
-fn sort_rows_into_grid_order(path: &Path, columns: &[String], keys: &[String]) -> Result<()> {
-    let rows = read_rows(path, columns)?;
-    let rank: std::collections::HashMap<&str, usize> = keys.iter().enumerate().map(|(i, k)| (k.as_str(), i)).collect();
-    let mut ranked: Vec<(usize, Vec<String>)> = rows
-        .into_iter()
-        .map(|r| (rank.get(row_key(&r, columns.len()).as_str()).copied().unwrap_or(usize::MAX), r))
-        .collect();
+fn sort_rows_into_grid_order(path: &Path, columns: &[String], index: &RunIndex) -> Result<()> {
+    let (rows, _) = read_rows(path, columns)?;
+    let mut ranked: Vec<(usize, Vec<String>)> =
+        rows.into_iter().map(|r| (index.rank(&r).unwrap_or(usize::MAX), r)).collect();
     ranked.sort_by_key(|(k, _)| *k);
-    let tmp = path.with_extension("csv.tmp");
+    let mut buf = Vec::new();
     {
-        let mut w = csv::Writer::from_path(&tmp)
-            .map_err(|e| Error::Table { path: tmp.display().to_string(), message: e.to_string() })?;
-        let e = |e: csv::Error| Error::Table { path: tmp.display().to_string(), message: e.to_string() };
+        let mut w = csv::Writer::from_writer(&mut buf);
+        let e = |e: csv::Error| Error::Table { path: path.display().to_string(), message: e.to_string() };
         w.write_record(columns).map_err(e)?;
         for (_, r) in &ranked {
             w.write_record(r).map_err(e)?;
         }
-        w.flush().map_err(|x| Error::io(&tmp, x))?;
+        w.flush().map_err(|x| Error::io(path, x))?;
     }
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
-    Ok(())
+    write_atomically(path, &buf)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small, fast sweep file in a fresh temporary folder: 2 settings x 3 seeds.
+    fn sweep_dir(name: &str, extra: &str) -> (PathBuf, PathBuf) {
+        let dir = std::env::temp_dir().join(format!("xsycon-sweep-test-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let spec = dir.join("sweep.toml");
+        std::fs::write(
+            &spec,
+            format!("max_ticks = 50\nnum_carriers = 5\n{extra}[sweep]\nseeds = 3\n[sweep.grid]\nkappa = [0.5, 1.6]\n"),
+        )
+        .unwrap();
+        (spec, dir.join("runs.csv"))
+    }
+
+    fn run(spec: &Path, out: &Path, resume: bool, force: bool) -> Result<SweepReport> {
+        let s = SweepSpec::load(spec)?;
+        let opts = SweepOptions { out: out.to_path_buf(), jobs: 2, resume, force };
+        run_sweep(&s, &opts, |_, _| ControlFlow::Continue(()))
+    }
+
+    fn err(text: &str) -> String {
+        let dir = std::env::temp_dir();
+        SweepSpec::from_table(text.parse().unwrap(), &dir).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_torn_last_row_is_dropped_and_run_again() {
+        let (spec, out) = sweep_dir("torn", "");
+        run(&spec, &out, false, false).unwrap();
+        let full = std::fs::read(&out).unwrap();
+        // Cut the file in the middle of the last row's last field, as a kill would.
+        std::fs::write(&out, &full[..full.len() - 5]).unwrap();
+        let r = run(&spec, &out, true, false).unwrap();
+        assert_eq!((r.torn_rows_dropped, r.skipped, r.written), (1, 5, 1));
+        assert_eq!(std::fs::read(&out).unwrap(), full, "resumed file equals the uninterrupted one");
+    }
+
+    #[test]
+    fn resume_refuses_a_file_made_by_a_changed_sweep() {
+        let (spec, out) = sweep_dir("changed", "");
+        run(&spec, &out, false, false).unwrap();
+        let before = std::fs::read(&out).unwrap();
+        let (changed, _) = sweep_dir("changed2", "hazard = 0.1\n");
+        std::fs::copy(&changed, &spec).unwrap();
+        let e = run(&spec, &out, true, false).unwrap_err().to_string();
+        assert!(e.contains("different sweep") && e.contains("hazard"), "{e}");
+        assert_eq!(std::fs::read(&out).unwrap(), before, "a refused resume leaves the file alone");
+    }
+
+    #[test]
+    fn an_existing_file_is_kept_unless_resume_or_force() {
+        let (spec, out) = sweep_dir("exists", "");
+        run(&spec, &out, false, false).unwrap();
+        let before = std::fs::read(&out).unwrap();
+        let e = run(&spec, &out, false, false).unwrap_err().to_string();
+        assert!(e.contains("--resume") && e.contains("--force"), "{e}");
+        assert_eq!(std::fs::read(&out).unwrap(), before);
+        let r = run(&spec, &out, true, false).unwrap();
+        assert_eq!((r.skipped, r.written), (6, 0));
+        let r = run(&spec, &out, false, true).unwrap();
+        assert_eq!((r.skipped, r.written), (0, 6));
+        assert_eq!(std::fs::read(&out).unwrap(), before, "same sweep, same bytes");
+    }
+
+    #[test]
+    fn a_damaged_middle_row_is_an_error_not_a_silent_skip() {
+        let (spec, out) = sweep_dir("damaged", "");
+        run(&spec, &out, false, false).unwrap();
+        let text = std::fs::read_to_string(&out).unwrap();
+        let mut lines: Vec<&str> = text.lines().collect();
+        lines[2] = "0.5,1";
+        std::fs::write(&out, lines.join("\n") + "\n").unwrap();
+        let e = run(&spec, &out, true, false).unwrap_err().to_string();
+        assert!(e.contains("row 3") && e.contains("damaged"), "{e}");
+    }
+
+    #[test]
+    fn seeds_and_grids_are_checked_before_anything_is_allocated() {
+        assert!(err("[sweep]\nseeds = []\n").contains("empty list"));
+        assert!(err("[sweep]\nseeds = [1, 2, 1]\n").contains("seed 1 twice"));
+        assert!(err("[sweep]\nseeds = 2\n[sweep.grid]\nkappa = [0.5, 0.50]\n").contains("twice"));
+        assert!(err("[sweep]\nseeds = 9223372036854775807\n").contains("more than one sweep may have"));
+        let e = err("[sweep]\nseeds = 5000000\n[sweep.grid]\nkappa = [0.5, 0.8, 1.2, 1.6]\n");
+        assert!(e.contains("20000000 runs"), "{}", &e[..e.len().min(300)]);
+        let spec = SweepSpec::from_table("[sweep]\nseeds = 2\n".parse().unwrap(), &std::env::temp_dir()).unwrap();
+        assert!(spec.clone().with_seed_count(1_000_000_000_000).is_err());
+        assert!(spec.clone().with_seed_count(0).is_err());
+        assert_eq!(spec.with_seed_count(4).unwrap().seeds, vec![1, 2, 3, 4]);
+        let e = seed_range(u64::MAX, 2).unwrap_err().to_string();
+        assert!(e.contains("largest seed"), "{e}");
+    }
 }

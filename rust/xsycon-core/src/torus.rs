@@ -179,6 +179,11 @@ impl Torus {
     /// The distinct patch indices whose area can hold a point within `radius` of (x, y),
     /// or `None` when that box covers a whole axis (then the caller scans everything).
     pub fn patch_box(&self, x: f64, y: f64, radius: f64) -> Option<(i32, i32, i32, i32)> {
+        // Decide "whole axis" in floating point first: a huge radius would saturate the
+        // integer bounds below and make their difference overflow.
+        if radius.is_nan() || 2.0 * radius + 2.0 >= self.width.min(self.height) as f64 {
+            return None;
+        }
         let lo_x = floor_i32(x - radius + 0.5);
         let hi_x = floor_i32(x + radius + 0.5);
         let lo_y = floor_i32(y - radius + 0.5);

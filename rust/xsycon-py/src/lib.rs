@@ -8,7 +8,7 @@ use numpy::{
     PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
-use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::ops::ControlFlow;
@@ -32,6 +32,7 @@ fn to_py_err(e: Error) -> PyErr {
         Error::Setup(m) => SetupError::new_err(m),
         e @ Error::Io { .. } => PyOSError::new_err(e.to_string()),
         e @ Error::Table { .. } => TableError::new_err(e.to_string()),
+        Error::Memory(m) => PyMemoryError::new_err(m),
         Error::Interrupted => PyKeyboardInterrupt::new_err("interrupted"),
     }
 }
@@ -84,6 +85,38 @@ fn actions_of<'py>(obj: &Bound<'py, PyAny>, shape: &[usize]) -> PyResult<numpy::
     }
     let typed = obj.cast::<PyArrayDyn<i64>>().map_err(|e| PyTypeError::new_err(format!("actions: {e}")))?;
     typed.try_readonly().map_err(|e| PyValueError::new_err(format!("actions: {e}")))
+}
+
+/// A whole number argument in `0..=max` (a seed, a count), named in every error:
+/// bools, floats and strings are refused rather than silently converted.
+fn whole_arg(obj: &Bound<'_, PyAny>, name: &str, min: u64, max: u64) -> PyResult<u64> {
+    let is_int = obj.is_instance_of::<pyo3::types::PyInt>() || obj.hasattr("__index__")?;
+    if obj.is_instance_of::<pyo3::types::PyBool>() || !is_int || obj.is_instance_of::<pyo3::types::PyFloat>() {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: expected an integer, got {} {}",
+            type_name(obj),
+            obj.repr()?
+        )));
+    }
+    let out_of_range =
+        || PyValueError::new_err(format!("{name}: expected an integer from {min} to {max}, got {}", obj));
+    let v: u64 = obj.call_method0("__index__")?.extract().map_err(|_| out_of_range())?;
+    if v < min || v > max {
+        return Err(out_of_range());
+    }
+    Ok(v)
+}
+
+fn seed_arg(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    whole_arg(obj, "seed", 0, u64::MAX)
+}
+
+fn optional_seed(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<u64>> {
+    match obj {
+        None => Ok(None),
+        Some(o) if o.is_none() => Ok(None),
+        Some(o) => seed_arg(o).map(Some),
+    }
 }
 
 fn type_name(obj: &Bound<'_, PyAny>) -> String {
@@ -303,6 +336,29 @@ mod views {
     }
 }
 
+/// Step `sim` up to `n` ticks with the GIL released, in slices of about 50 ms, checking
+/// for Ctrl-C between slices so that a long run stays interruptible.
+fn advance(py: Python<'_>, sim: &mut Simulation, n: u64) -> PyResult<()> {
+    let mut left = n;
+    while left > 0 && sim.ended().is_none() {
+        let done = detached(py, || {
+            let start = std::time::Instant::now();
+            let mut k = 0u64;
+            while k < left && sim.ended().is_none() {
+                sim.step();
+                k += 1;
+                if k % 64 == 0 && start.elapsed() > std::time::Duration::from_millis(50) {
+                    break;
+                }
+            }
+            k
+        });
+        left -= done;
+        py.check_signals()?;
+    }
+    Ok(())
+}
+
 // ---- Simulation --------------------------------------------------------------------
 
 /// One seeded run of the reference model with the built-in greedy controller.
@@ -314,32 +370,33 @@ struct PySimulation {
 #[pymethods]
 impl PySimulation {
     #[new]
-    #[pyo3(signature = (config=None, seed=0, record_events=false))]
-    fn new(py: Python<'_>, config: Option<&Bound<'_, PyAny>>, seed: u64, record_events: bool) -> PyResult<Self> {
+    #[pyo3(signature = (config=None, seed=None, record_events=false))]
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        record_events: bool,
+    ) -> PyResult<Self> {
         let cfg = config_of(config)?;
+        let seed = optional_seed(seed)?.unwrap_or(0);
         detached(py, || Simulation::new(cfg, seed, record_events)).map(|sim| PySimulation { sim }).map_err(to_py_err)
     }
 
     /// Advance `n` ticks (fewer if the run ends); returns whether the run has ended.
-    #[pyo3(signature = (n=1))]
-    fn step(&mut self, py: Python<'_>, n: u64) -> bool {
-        let sim = &mut self.sim;
-        detached(py, || {
-            for _ in 0..n {
-                if sim.ended().is_some() {
-                    break;
-                }
-                sim.step();
-            }
-            sim.ended().is_some()
-        })
+    /// Ctrl-C stops it within a fraction of a second (KeyboardInterrupt; the ticks
+    /// done so far stay done).
+    #[pyo3(signature = (n=None))]
+    fn step(&mut self, py: Python<'_>, n: Option<&Bound<'_, PyAny>>) -> PyResult<bool> {
+        let n = n.map(|n| whole_arg(n, "n", 0, u64::MAX)).transpose()?.unwrap_or(1);
+        advance(py, &mut self.sim, n)?;
+        Ok(self.sim.ended().is_some())
     }
 
-    /// Run to the end; returns the metrics (SPEC 10) and counts.
+    /// Run to the end; returns the metrics (SPEC 10) and counts. Ctrl-C stops it
+    /// (KeyboardInterrupt) within a fraction of a second.
     fn run<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let sim = &mut self.sim;
-        let s = detached(py, || sim.run());
-        summary_dict(py, &s)
+        advance(py, &mut self.sim, u64::MAX)?;
+        summary_dict(py, &self.sim.summary())
     }
 
     /// The metrics as of now.
@@ -421,16 +478,18 @@ struct PyWorld {
 #[pymethods]
 impl PyWorld {
     #[new]
-    #[pyo3(signature = (config=None, seed=0))]
-    fn new(py: Python<'_>, config: Option<&Bound<'_, PyAny>>, seed: u64) -> PyResult<Self> {
+    #[pyo3(signature = (config=None, seed=None))]
+    fn new(py: Python<'_>, config: Option<&Bound<'_, PyAny>>, seed: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let cfg = config_of(config)?;
+        let seed = optional_seed(seed)?.unwrap_or(0);
         detached(py, || env::EnvWorld::new(cfg, seed)).map(|world| PyWorld { world }).map_err(to_py_err)
     }
 
     /// Start a new episode (`seed` None = the next seed of the chain) and write the
     /// observations into `obs` (float32, (C, observation_size)).
     #[pyo3(signature = (obs, seed=None))]
-    fn reset(&mut self, py: Python<'_>, obs: &Bound<'_, PyAny>, seed: Option<u64>) -> PyResult<()> {
+    fn reset(&mut self, py: Python<'_>, obs: &Bound<'_, PyAny>, seed: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let seed = optional_seed(seed)?;
         let shape = [self.world.num_carriers(), env::observation_size(self.world.config())];
         let mut o = buffer_mut::<f32>(obs, "obs", &shape)?;
         let (w, o) = (&mut self.world, slice_mut(&mut o));
@@ -469,6 +528,12 @@ impl PyWorld {
 
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         summary_dict(py, &self.world.summary())
+    }
+
+    /// An independent copy of this world as it is now (state, RNG streams and all):
+    /// stepping the copy and the original with the same actions gives the same results.
+    fn copy(&self) -> PyWorld {
+        PyWorld { world: self.world.clone() }
     }
 
     #[getter]
@@ -518,15 +583,19 @@ struct PyVecWorlds {
 #[pymethods]
 impl PyVecWorlds {
     #[new]
-    #[pyo3(signature = (config=None, num_worlds=1, seed=0, threads=0))]
+    #[pyo3(signature = (config=None, num_worlds=None, seed=None, threads=None))]
     fn new(
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
-        num_worlds: usize,
-        seed: u64,
-        threads: usize,
+        num_worlds: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let cfg = config_of(config)?;
+        let num_worlds = num_worlds.map(|n| whole_arg(n, "num_worlds", 1, u32::MAX as u64)).transpose()?.unwrap_or(1);
+        let seed = optional_seed(seed)?.unwrap_or(0);
+        let threads = threads.map(|n| whole_arg(n, "threads", 0, 4096)).transpose()?.unwrap_or(0);
+        let (num_worlds, threads) = (num_worlds as usize, threads as usize);
         detached(py, || env::VecWorlds::new(cfg, num_worlds, seed, threads))
             .map(|worlds| PyVecWorlds { worlds })
             .map_err(to_py_err)
@@ -551,7 +620,8 @@ impl PyVecWorlds {
 
     /// Reset every world and write `obs` (float32, (num_agents, observation_size)).
     #[pyo3(signature = (obs, seed=None))]
-    fn reset(&mut self, py: Python<'_>, obs: &Bound<'_, PyAny>, seed: Option<u64>) -> PyResult<()> {
+    fn reset(&mut self, py: Python<'_>, obs: &Bound<'_, PyAny>, seed: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let seed = optional_seed(seed)?;
         let mut o = buffer_mut::<f32>(obs, "obs", &[self.worlds.num_agents(), self.worlds.observation_size()])?;
         let (w, o) = (&mut self.worlds, slice_mut(&mut o));
         detached(py, || w.reset(seed, o)).map_err(to_py_err)
@@ -646,7 +716,8 @@ fn progress_hook<'a>(
 /// Run the sweep in `path` (see configs/paper_sweep.toml), writing rows to `out` as runs
 /// finish. Returns a dict: total, skipped, written, failures, interrupted.
 #[pyfunction]
-#[pyo3(signature = (path, out, jobs=2, resume=false, seeds=None, progress=None))]
+#[pyo3(signature = (path, out, jobs=2, resume=false, seeds=None, progress=None, force=false))]
+#[allow(clippy::too_many_arguments)]
 fn run_sweep<'py>(
     py: Python<'py>,
     path: PathBuf,
@@ -655,16 +726,13 @@ fn run_sweep<'py>(
     resume: bool,
     seeds: Option<u64>,
     progress: Option<Py<PyAny>>,
+    force: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut spec = sweep::SweepSpec::load(&path).map_err(to_py_err)?;
     if let Some(n) = seeds {
-        if n == 0 {
-            return Err(PyValueError::new_err("seeds: expected at least 1"));
-        }
-        let start = spec.seeds.first().copied().unwrap_or(1);
-        spec.seeds = (start..start + n).collect();
+        spec = spec.with_seed_count(n).map_err(to_py_err)?;
     }
-    let opts = sweep::SweepOptions { out, jobs, resume };
+    let opts = sweep::SweepOptions { out, jobs, resume, force };
     let mut py_error = None;
     let report = {
         let hook = progress_hook(progress.as_ref(), &mut py_error);
@@ -680,6 +748,7 @@ fn run_sweep<'py>(
     d.set_item("written", report.written)?;
     d.set_item("failures", report.failures)?;
     d.set_item("interrupted", report.interrupted)?;
+    d.set_item("torn_rows_dropped", report.torn_rows_dropped)?;
     Ok(d)
 }
 
@@ -724,7 +793,7 @@ fn validate<'py>(
         return Err(PyValueError::new_err("seeds: expected at least 2 (Welch's t needs a variance)"));
     }
     let runs = detached(py, || reference::read_behaviorspace(&path)).map_err(to_py_err)?;
-    let seed_list: Vec<u64> = (seed_start..seed_start + seeds).collect();
+    let seed_list = sweep::seed_range(seed_start, seeds).map_err(to_py_err)?;
     let mut py_error = None;
     let cmp = {
         let hook = progress_hook(progress.as_ref(), &mut py_error);
@@ -768,5 +837,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("METRICS", Summary::METRICS.to_vec())?;
     m.add("STATE_CHANNELS", env::STATE_CHANNELS.to_vec())?;
     m.add("NUM_ACTIONS", xsycon_core::Action::COUNT)?;
+    m.add("ACTION_EXPECTED", xsycon_core::Action::EXPECTED)?;
     Ok(())
 }

@@ -1,0 +1,78 @@
+//! Up-front memory estimates, so that a config too large for the machine is refused
+//! with a message instead of aborting the process when an allocation fails.
+
+use crate::config::Config;
+use crate::error::{Error, Result};
+
+/// Bytes one world holds per patch: two f64 fields, the diffusion scratch row sums, the
+/// blocked and has-demand flags, the spatial index head and count, the coverage bin, and
+/// the shared torus tables (4 + 9 u32 neighbour indices).
+pub const BYTES_PER_PATCH: u64 = 8 + 8 + 8 + 1 + 1 + 4 + 4 + 2 + 4 * 13;
+/// Bytes one world holds per carrier: the carrier, its index links, its reward credit
+/// and its place in the turn order.
+pub const BYTES_PER_CARRIER: u64 = 40 + 4 + 4 + 8 + 8 + 4 + 4 + 1;
+/// Bytes per active demand (the demand and its log record).
+pub const BYTES_PER_DEMAND: u64 = 64 + 56;
+
+/// Estimated bytes of one world of `cfg` (a [`crate::Simulation`]).
+pub fn world_bytes(cfg: &Config) -> u64 {
+    cfg.num_patches() as u64 * BYTES_PER_PATCH
+        + cfg.num_carriers as u64 * BYTES_PER_CARRIER
+        + cfg.max_active_des as u64 * BYTES_PER_DEMAND
+        + 4096
+}
+
+/// Memory this process may use: what the OS reports as available, or 1 TiB when it
+/// cannot be read (not Linux).
+pub fn available_bytes() -> u64 {
+    let read = || -> Option<u64> {
+        let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+        let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+        let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        Some(kb * 1024)
+    };
+    read().unwrap_or(1 << 40)
+}
+
+/// Err(Memory) naming `what` when `bytes` exceed what is available.
+pub fn check_fits(bytes: u128, what: &str) -> Result<()> {
+    // Small requests always fit; skip reading /proc for them (worlds are created often).
+    if bytes < 64 << 20 {
+        return Ok(());
+    }
+    let available = available_bytes() as u128;
+    if bytes > available {
+        return Err(Error::Memory(format!(
+            "{what} needs about {} of memory; this machine has {} available",
+            human(bytes),
+            human(available)
+        )));
+    }
+    Ok(())
+}
+
+fn human(bytes: u128) -> String {
+    let b = bytes as f64;
+    if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.1} MB", b / 1e6)
+    } else {
+        format!("{:.0} kB", b / 1e3)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_world_is_small_and_huge_batches_are_refused() {
+        let cfg = Config::default();
+        let b = world_bytes(&cfg);
+        assert!(b > 33 * 33 * 80 && b < 200_000, "{b}");
+        assert!(check_fits(b as u128, "one world").is_ok());
+        let e = check_fits(b as u128 * 1_000_000_000, "a VecEnv of 1e9 worlds").unwrap_err().to_string();
+        assert!(e.contains("a VecEnv of 1e9 worlds") && e.contains("GB"), "{e}");
+    }
+}
