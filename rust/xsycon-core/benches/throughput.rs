@@ -84,9 +84,10 @@ fn sweep_seconds(jobs: usize) -> f64 {
     let spec = SweepSpec::load(&root.join("configs/paper_sweep.toml")).unwrap();
     let out = std::env::temp_dir().join(format!("xsycon_bench_sweep_{jobs}.csv"));
     let t0 = Instant::now();
-    let report =
-        run_sweep(&spec, &SweepOptions { out: out.clone(), jobs, resume: false }, |_, _| ControlFlow::Continue(()))
-            .unwrap();
+    let report = run_sweep(&spec, &SweepOptions { out: out.clone(), jobs, resume: false, force: true }, |_, _| {
+        ControlFlow::Continue(())
+    })
+    .unwrap();
     let secs = t0.elapsed().as_secs_f64();
     assert_eq!(report.written, 2560);
     let _ = std::fs::remove_file(out);
