@@ -198,9 +198,10 @@ def test_interrupted_sweep_keeps_rows_and_resumes_to_the_same_file(tmp_path):
         if done >= 5:
             raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt):
-        xs.run_sweep(spec, part, jobs=2, progress=stop_after_five)
+    stopped = xs.run_sweep(spec, part, jobs=2, progress=stop_after_five)
+    assert stopped["interrupted"], "Ctrl-C is reported, not raised: the finished rows are the result so far"
     kept = _rows(part)[1:]
+    assert stopped["written"] == len(kept)
     assert 5 <= len(kept) < 64, "finished rows are on disk"
     full_rows = {tuple(r) for r in _rows(full)[1:]}
     assert all(tuple(r) in full_rows for r in kept), "kept rows are complete and correct"

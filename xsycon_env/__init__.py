@@ -116,12 +116,11 @@ def run_sweep(
     if progress is True:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=None, unit="run", desc=f"sweep {Path(path).name}", mininterval=1.0)
-
         def callback(done: int, total: int) -> None:
-            if bar.total != total:
-                bar.total = total
-                bar.refresh()
+            # The bar opens with the first report, so a sweep refused up front shows none.
+            nonlocal bar
+            if bar is None:
+                bar = tqdm(total=total, initial=done, unit="run", desc=f"sweep {Path(path).name}", mininterval=1.0)
             bar.update(done - bar.n)  # update() honours mininterval; refresh() would redraw every run
 
     elif progress is False:

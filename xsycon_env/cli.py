@@ -273,7 +273,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     unknown = set(args.which) - {"env", "vec"}
     if unknown:
-        raise SystemExit(f"xsycon bench: unknown benchmark(s) {sorted(unknown)}; expected env, vec")
+        raise ValueError(f"unknown benchmark(s) {sorted(unknown)}; expected env, vec")
     bench(args.which)
     return 0
 

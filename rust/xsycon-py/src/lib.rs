@@ -739,7 +739,9 @@ fn run_sweep<'py>(
         detached(py, move || sweep::run_sweep(&spec, &opts, hook))
     }
     .map_err(to_py_err)?;
-    if let Some(e) = py_error {
+    // Ctrl-C is an outcome of a sweep (its finished rows are kept, the report says
+    // `interrupted`), not an error; any other exception of the progress callback is.
+    if let Some(e) = py_error.filter(|e| !e.is_instance_of::<PyKeyboardInterrupt>(py)) {
         return Err(e);
     }
     let d = PyDict::new(py);

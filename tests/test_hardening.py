@@ -1,0 +1,221 @@
+"""Hard to break: bad and extreme input gets a named error, never a panic, abort, hang
+or traceback; Ctrl-C stops long commands promptly and keeps what was finished."""
+
+from __future__ import annotations
+
+import copy
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import xsycon_env as xs
+
+CLI = [sys.executable, "-m", "xsycon_env.cli"]
+SWEEP = str(Path(__file__).resolve().parents[1] / "configs" / "paper_sweep.toml")
+
+
+def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["run", "--set", "service_radius=3e9"], ["service_radius", "diagonal"]),
+        (["run", "--set", "separation_radius=1e300"], ["separation_radius", "1e300"]),
+        (["run", "--set", "initial_des=4294967295", "--set", "max_active_des=4294967295"], ["max_active_des"]),
+        (["run", "--set", "reward.work=1e39"], ["reward.work", "float32"]),
+        (["run", "--set", "observation.field_noise=1e300"], ["observation.field_noise"]),
+        (["run", "--set", "hz_source=1e300"], ["hz_source"]),
+        (
+            [
+                "run",
+                "--set",
+                "observation.scale=normalized",
+                "--set",
+                "s0=0",
+                "--set",
+                "alpha=0",
+                "--set",
+                "beacon_bonus=0",
+            ],
+            ["observation.scale"],
+        ),
+        (["run", "--seed", "-1"], ["--seed"]),
+        (["run", "--set", "kappa"], ["--set", "key=value"]),
+        (["run", "--set", "kappa=1", "--set", "kappa.x=2"], ["kappa"]),
+        (["run", "--set", "kapa=1"], ["did you mean `kappa`?"]),
+        (["run", "--set", "num_carriers=-3"], ["num_carriers", "whole number"]),
+        (["run", "missing.toml"], ["missing.toml"]),
+        (["sweep", SWEEP, "--out", "x.csv", "--jobs", "-1"], ["--jobs"]),
+        (["sweep", SWEEP, "--out", "x.csv", "--seeds", "0"], ["--seeds"]),
+        (["sweep", SWEEP, "--out", "x.csv", "--seeds", "1000000000000"], ["more than one sweep may have"]),
+        (["snapshot", "--tick", "-1", "--out", "a.png"], ["--tick"]),
+        (["eval", "--episodes", "0", "--policy", "greedy"], ["--episodes"]),
+        (["eval", "--seed", "-1", "--policy", "greedy"], ["--seed"]),
+        (["eval", "--seed", str(2**64 - 1), "--episodes", "2", "--policy", "greedy"], ["seeds beyond"]),
+        (["validate", "--reference", "r.csv", "--seeds", "1"], ["--seeds", "variance"]),
+        (["render", "--every", "0", "--out", "a.gif"], ["--every"]),
+        (["render", "--fps", "0", "--out", "a.gif"], ["--fps"]),
+        (["render", "--frames", "0", "--out", "a.gif"], ["--frames"]),
+        (["render", "--out", "x.avi"], [".gif or .mp4"]),
+        (["figures", SWEEP, "--out", "figs"], ["not a sweep CSV"]),
+        (["report", "header_only.csv"], ["no runs"]),
+        (["figures", "header_only.csv", "--out", "figs"], ["no runs"]),
+        (["bench", "nope"], ["unknown benchmark"]),
+    ],
+)
+def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
+    (tmp_path / "header_only.csv").write_text(",".join(xs.sweep_columns(SWEEP)) + "\n")
+    r = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert len(lines) == 1 and lines[0].startswith(f"xsycon {args[0]}"), r.stderr
+    assert "Traceback" not in r.stderr and "panicked" not in r.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+def test_every_option_has_help_and_there_is_a_version():
+    r = cli("--version")
+    assert r.returncode == 0 and r.stdout.startswith("xsycon ") and xs.__version__ in r.stdout
+    from xsycon_env.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    for name, sp in sub.choices.items():
+        for action in sp._actions:
+            if action.dest != "help":
+                assert action.help, f"xsycon {name} {action.option_strings or action.dest}: no help text"
+
+
+def test_broken_pipe_is_quiet():
+    p = subprocess.run(
+        f"{sys.executable} -m xsycon_env.cli run --set max_ticks=200 | head -1",
+        shell=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr, p.stderr
+    assert len(p.stdout.splitlines()) == 1
+
+
+def _interrupt(args: list[str], after: float, cwd: Path) -> tuple[subprocess.CompletedProcess, float]:
+    p = subprocess.Popen([*CLI, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd)
+    time.sleep(after)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    return subprocess.CompletedProcess(args, p.returncode, out, err), time.monotonic() - t0
+
+
+def test_ctrl_c_stops_a_long_run_promptly(tmp_path):
+    # Four billion ticks without a quota: hours of work, stopped within seconds.
+    r, waited = _interrupt(["run", "--set", "de_quota=0", "--set", "max_ticks=4000000000"], 2.0, tmp_path)
+    assert r.returncode == 130, r.stderr
+    # Tolerance: the binding checks for Ctrl-C every ~50 ms; 5 s allows for a loaded machine.
+    assert waited < 5.0, waited
+    assert r.stderr.strip().splitlines() == ["xsycon run: interrupted"], r.stderr
+
+
+def test_ctrl_c_keeps_sweep_rows_and_says_how_to_resume(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text("max_ticks = 30000\nde_quota = 0\n[sweep]\nseeds = 50\n[sweep.grid]\nkappa = [0.5, 1.6]\n")
+    out = tmp_path / "runs.csv"
+    r, waited = _interrupt(["sweep", str(spec), "--out", str(out), "--jobs", "2"], 3.0, tmp_path)
+    assert r.returncode == 130 and waited < 5.0, (r.stderr, waited)
+    last = r.stderr.strip().splitlines()[-1]
+    assert "interrupted" in last and "--resume" in last, last
+    kept = len(out.read_text().splitlines()) - 1
+    assert f"{kept} of 100 runs" in last, last
+    r = cli("sweep", str(spec), "--out", str(out), "--jobs", "2", "--resume", timeout=300)
+    assert r.returncode == 0 and f"{kept} kept from before" in r.stdout, r.stdout + r.stderr
+    assert len(out.read_text().splitlines()) == 101
+
+
+def test_deepcopy_mid_episode_continues_exactly():
+    env = xs.parallel_env(max_ticks=200)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    acts = [{a: int(rng.integers(7)) for a in env.agents} for _ in range(40)]
+    for a in acts[:20]:
+        env.step(a)
+    twin = copy.deepcopy(env)
+    assert twin.agents == env.agents and twin.agents
+    for a in acts[20:]:
+        o1, r1, *_ = env.step(a)
+        o2, r2, *_ = twin.step(a)
+        assert r1 == r2 and all(np.array_equal(o1[k], o2[k]) for k in o1)
+    np.testing.assert_array_equal(env.state(), twin.state())
+
+
+@pytest.mark.parametrize("seed", [1.9, "3", True, None.__class__])
+def test_seeds_must_be_integers(seed):
+    with pytest.raises(TypeError, match="seed"):
+        xs.VecEnv(seed=seed)
+    with pytest.raises(TypeError, match="seed"):
+        xs.Simulation(seed=seed)
+
+
+def test_out_of_range_seeds_and_counts_are_named():
+    with pytest.raises(ValueError, match="seed.*-1"):
+        xs.VecEnv(seed=-1)
+    env = xs.parallel_env()
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=2**64)
+    with pytest.raises(TypeError, match="num_worlds"):
+        xs.VecEnv(num_worlds=True)
+    with pytest.raises(ValueError, match="num_worlds"):
+        xs.VecEnv(num_worlds=0)
+    env.reset(seed=2**64 - 1)  # the largest seed is a seed
+
+
+def test_a_batch_too_large_for_memory_is_a_memory_error_not_an_abort():
+    with pytest.raises(MemoryError, match="1000000 worlds"):
+        xs.VecEnv(num_worlds=10**6)
+
+
+def test_huge_unsigned_actions_are_named_as_they_are():
+    venv = xs.VecEnv(num_worlds=2, num_carriers=3)
+    venv.reset()
+    a = np.zeros(6, dtype=np.uint64)
+    a[4] = 2**64 - 1
+    with pytest.raises(ValueError) as e:
+        venv.step(a)
+    assert str(2**64 - 1) in str(e.value) and "world 1, carrier 1" in str(e.value)
+    assert xs._core.ACTION_EXPECTED in str(e.value)
+    env = xs.parallel_env(num_carriers=3)
+    env.reset(seed=1)
+    with pytest.raises(ValueError) as e2:
+        env.step({"carrier_0": 9, "carrier_1": 0, "carrier_2": 0})
+    assert xs._core.ACTION_EXPECTED in str(e2.value)
+
+
+def test_sweep_file_seed_errors(tmp_path):
+    for text, word in [
+        ("[sweep]\nseeds = []\n", "empty"),
+        ("[sweep]\nseeds = [1, 1]\n", "twice"),
+        ("[sweep]\nseeds = 9223372036854775807\n", "more than one sweep"),
+        ("[sweep]\nseeds = 100000000\n", "more than one sweep"),
+    ]:
+        p = tmp_path / "s.toml"
+        p.write_text(text)
+        t0 = time.monotonic()
+        with pytest.raises(xs.ConfigError, match=word):
+            xs.run_sweep(p, tmp_path / "o.csv")
+        assert time.monotonic() - t0 < 5.0  # refused up front, not after preparing the runs
+
+
+def test_plain_install_finds_shipped_configs():
+    assert xs.config_path("baseline.toml").is_file()
+    assert xs.find_config("configs/ablations/beacon_off.toml").is_file()
+    with pytest.raises(FileNotFoundError, match="nope.toml"):
+        xs.config_path("nope.toml")
+    assert os.path.samefile(xs.config_path("paper.toml").parent, Path(xs.__file__).parent / "configs")
