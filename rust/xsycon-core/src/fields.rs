@@ -238,6 +238,15 @@ mod tests {
 
     #[test]
     fn simd_paths_are_bit_identical() {
+        // Say which kernel the dispatch chose, so a run on a host without AVX2 (where
+        // this compares the SSE2 fallback with itself) is visible as such; CI runs this
+        // test in release too, where the optimised code is what the benchmarks measure.
+        #[cfg(target_arch = "x86_64")]
+        let kernel = if std::arch::is_x86_feature_detected!("avx2") { "AVX2" } else { "SSE2 fallback (no AVX2)" };
+        #[cfg(not(target_arch = "x86_64"))]
+        let kernel = "portable (not x86-64)";
+        let profile = if cfg!(debug_assertions) { "debug" } else { "release" };
+        println!("fields: dispatched kernel = {kernel}, compared with the plain loops ({profile} build)");
         let t = Torus::new(33, 33);
         let blocked: Vec<bool> = (0..t.num_patches()).map(|i| i % 7 == 0).collect();
         for kind in [Diffusion::Moore8, Diffusion::Vonneumann4] {
