@@ -156,9 +156,33 @@ def train(
     return path
 
 
-def learning_curve(run_dir: str | Path, up_to: int | None = None) -> Path:
+def greedy_reference(run_dir: str | Path, episodes: int = 8, seed: int = 10_000) -> dict[str, float]:
+    """Greedy's mean miss rate and time in system on the run's own env config (its
+    ``env.toml``), over ``episodes`` seeded episodes; cached in ``greedy_reference.toml``."""
+    import tomllib
+
+    from baselines.evaluate import run_episodes
+    from xsycon_env import Config
+
+    run_dir = Path(run_dir)
+    cache = run_dir / "greedy_reference.toml"
+    if cache.exists():
+        return tomllib.loads(cache.read_text())
+    cfg = Config.from_toml((run_dir / "env.toml").read_text())
+    rows = run_episodes(cfg, "greedy", episodes, seed, progress=False)
+    ref = {m: sum(r[m] for r in rows) / len(rows) for m in ("miss_rate", "mean_latency")}
+    cache.write_text(
+        f"# greedy on this run's env.toml, {episodes} episodes from seed {seed}\n"
+        + "".join(f"{k} = {v!r}\n" for k, v in ref.items())
+    )
+    return ref
+
+
+def learning_curve(run_dir: str | Path, up_to: int | None = None, reference: dict[str, float] | None = None) -> Path:
     """Plot a run's progress.csv: the episodes' miss rate and time in system, and the mean
-    episode return, against agent-steps (the title gives the wall time)."""
+    episode return, against agent-steps from 0 (the title gives the wall time), with
+    greedy's values on the same env as dashed reference lines (``reference``, or measured
+    by :func:`greedy_reference` when the run folder has its ``env.toml``)."""
     import csv
 
     import matplotlib
@@ -180,12 +204,22 @@ def learning_curve(run_dir: str | Path, up_to: int | None = None) -> Path:
         ("episode/mean_latency", "time in system (ticks)"),
         ("rollout/ep_rew_mean", "episode return per carrier"),
     ]
+    if reference is None and (run_dir / "env.toml").exists():
+        reference = greedy_reference(run_dir)
     for ax, (key, label) in zip(axes, series):
-        ax.plot(steps, [float(r[key]) if r.get(key) else float("nan") for r in rows], "o-")
+        ax.plot(steps, [float(r[key]) if r.get(key) else float("nan") for r in rows], "o-", label="PPO")
+        metric = key.split("/")[1]
+        if reference and metric in reference:
+            ax.axhline(reference[metric], color="k", ls="--", label=f"greedy ({reference[metric]:.3g})")
+            ax.legend(fontsize=8)
         ax.set(xlabel="agent-steps (millions)", ylabel=label)
+        ax.set_xlim(left=0)
         ax.grid(alpha=0.3)
     minutes = float(rows[-1]["time/time_elapsed"]) / 60
-    fig.suptitle(f"PPO learning curve ({run_dir.name}): {steps[-1]:.0f}M agent-steps in {minutes:.1f} min of training")
+    fig.suptitle(
+        f"PPO learning curve ({run_dir.name}): {steps[-1]:.3g}M agent-steps in {minutes:.1f} min of training\n"
+        f"made by: xsycon train {run_dir / 'train.toml'}"
+    )
     fig.tight_layout()
     out = run_dir / "learning_curve.png"
     fig.savefig(out, dpi=120)

@@ -194,21 +194,30 @@ def energy_vs_miss(ours, ref, out: Path) -> Path:
     """Energy per task against miss rate over all runs (hexbin); the reference beside it."""
     plt = _plt()
     panels = [("ours", ours)] + ([("reference (NetLogo)", ref)] if ref is not None else [])
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.4 * len(panels), 4.2), squeeze=False, sharey=True)
-    data = []
+    from matplotlib.colors import LogNorm
+
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.4 * len(panels), 4.2), squeeze=False, sharex=True, sharey=True)
+    # One range and one colour scale for both panels, so that they compare at a glance.
+    xs = np.concatenate([r["miss_rate"] for _, r in panels])
+    ys = np.concatenate([r["energy_per_task"] for _, r in panels])
+    extent = (float(xs.min()), float(xs.max()), float(ys.min()), float(ys.max()))
+    data, bins = [], []
     for ax, (label, runs) in zip(axes[0], panels):
-        hb = ax.hexbin(runs["miss_rate"], runs["energy_per_task"], gridsize=25, cmap="viridis", mincnt=1, bins="log")
+        hb = ax.hexbin(runs["miss_rate"], runs["energy_per_task"], gridsize=25, cmap="viridis", mincnt=1, extent=extent)
+        bins.append(hb)
         ax.set(
             xlabel="miss rate (missed / spawned)",
             ylabel="energy per task (unit moves per served demand)",
             title=f"{label}: {len(runs['miss_rate'])} runs",
         )
-        fig.colorbar(hb, ax=ax, label="runs per cell")
         data.append(
             [label, len(runs["miss_rate"]), float(np.corrcoef(runs["miss_rate"], runs["energy_per_task"])[0, 1])]
         )
+    top = max(float(hb.get_array().max()) for hb in bins)
+    for hb in bins:
+        hb.set_norm(LogNorm(vmin=1, vmax=max(top, 1.0)))
+    fig.colorbar(bins[-1], ax=axes[0].tolist(), label="runs per cell (one scale for all panels)")
     fig.suptitle("Energy per task vs miss rate, all runs")
-    fig.tight_layout()
     return _save(fig, out / "energy_vs_miss_hexbin.png", data, ["source", "runs", "pearson_r"])
 
 
@@ -230,12 +239,12 @@ def phase_stability(ours, ref, out: Path, kappa: float = 1.2) -> Path:
             ax = axes[r, j]
             z = _grid(runs, stable, cs, ps, kappa=kappa, hazard=h)
             im = ax.imshow(z, origin="lower", cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
-            ax.set_xticks(range(len(ps)), [f"{p:g}" for p in ps], fontsize=7)
-            ax.set_yticks(range(len(cs)), [f"{c:g}" for c in cs], fontsize=7)
-            ax.set_title(f"{label}, hazard {h:g}", fontsize=9)
-            ax.set_xlabel("p_new_de (per tick)", fontsize=8)
+            ax.set_xticks(range(len(ps)), [f"{p:g}" for p in ps], fontsize=10)
+            ax.set_yticks(range(len(cs)), [f"{c:g}" for c in cs], fontsize=10)
+            ax.set_title(f"{label}, hazard {h:g}", fontsize=11)
+            ax.set_xlabel("p_new_de (per tick)", fontsize=10)
             if j == 0:
-                ax.set_ylabel("C (carriers)", fontsize=8)
+                ax.set_ylabel("C (carriers)", fontsize=10)
             for a in range(len(cs)):
                 for b in range(len(ps)):
                     if np.isfinite(z[a, b]):
@@ -275,7 +284,8 @@ def entropy_histogram(ours, ref, out: Path) -> Path:
     ax.set(
         xlabel="coverage entropy (nats, 16 x 16 bins)", ylabel="density (runs)", title="Coverage entropy of all runs"
     )
-    ax.legend()
+    # The runs pile up just below ln 256, on the right: keep the legend out of their way.
+    ax.legend(loc="upper left", fontsize=8)
     return _save(fig, out / "coverage_entropy_hist.png", data, ["source", "runs", "mean", "max"])
 
 
