@@ -61,6 +61,7 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["eval", "--seed", "-1", "--policy", "greedy"], ["--seed"]),
         (["eval", "--seed", str(2**64 - 1), "--episodes", "2", "--policy", "greedy"], ["seeds beyond"]),
         (["validate", "--reference", "r.csv", "--seeds", "1"], ["--seeds", "variance"]),
+        (["validate", "--reference", "missing.csv"], ["missing.csv"]),
         (["render", "--every", "0", "--out", "a.gif"], ["--every"]),
         (["render", "--fps", "0", "--out", "a.gif"], ["--fps"]),
         (["render", "--frames", "0", "--out", "a.gif"], ["--frames"]),

@@ -133,12 +133,13 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from xsycon_env import validate
 
     cfg = _config(args.config, args.set)
-    bar = tqdm(unit="run", desc="validate", mininterval=1.0)
+    bar = None
 
     def progress(done: int, total: int) -> None:
-        if bar.total != total:
-            bar.total = total
-            bar.refresh()
+        # Opened on the first report, so that an error before any run prints no bar.
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, unit="run", desc="validate", mininterval=1.0)
         bar.update(done - bar.n)
 
     try:
@@ -151,7 +152,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
             progress=progress,
         )
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
     table = validation_table(rows)
     pairs = sum(t["settings"] for t in table)
     over = sum(t["over"] for t in table)
