@@ -27,7 +27,10 @@ def load_training_config(path: str | Path) -> dict[str, Any]:
     """Read a training TOML: [env] (base config + overrides), [vec], [ppo], [train]."""
     path = Path(path)
     with open(path, "rb") as f:
-        cfg = tomllib.load(f)
+        try:
+            cfg = tomllib.load(f)
+        except tomllib.TOMLDecodeError as e:
+            raise ValueError(f"{path}: not valid TOML: {e}") from None
     unknown = set(cfg) - {"env", "vec", "ppo", "train"}
     if unknown:
         raise ValueError(f"{path}: unknown tables {sorted(unknown)}; expected env, vec, ppo, train")

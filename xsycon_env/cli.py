@@ -56,19 +56,26 @@ def cmd_run(args: argparse.Namespace) -> int:
     from xsycon_env import Simulation
 
     cfg = _config(args.config, args.set)
-    sim = Simulation(cfg, args.seed, record_events=args.events is not None)
-    summary = sim.run()
-    _print_metrics(summary)
+    events = None
     if args.events:
-        ev = sim.events()
-        cols = list(ev)
+        # Opened before the run, so that a path that cannot be written fails at once.
         Path(args.events).parent.mkdir(parents=True, exist_ok=True)
-        with open(args.events, "w", newline="") as f:
-            w = csv.writer(f)
+        events = open(args.events, "w", newline="")  # noqa: SIM115 (closed below)
+    try:
+        sim = Simulation(cfg, args.seed, record_events=events is not None)
+        summary = sim.run()
+        _print_metrics(summary)
+        if events is not None:
+            ev = sim.events()
+            cols = list(ev)
+            w = csv.writer(events)
             w.writerow(cols)
             for row in zip(*(ev[c].tolist() for c in cols)):
                 w.writerow(row)
-        print(f"per-demand log: {args.events} ({len(ev['id'])} demands)")
+            print(f"per-demand log: {args.events} ({len(ev['id'])} demands)")
+    finally:
+        if events is not None:
+            events.close()
     return 0
 
 
@@ -440,7 +447,7 @@ def main(argv: list[str] | None = None) -> int:
         if os.environ.get("XSYCON_DEBUG"):
             raise
         message = str(e) or type(e).__name__
-        if isinstance(e, FileNotFoundError) and e.filename and str(e.filename) not in message:
+        if isinstance(e, OSError) and e.filename and e.strerror:
             message = f"{e.filename}: {e.strerror}"
         print(f"{prefix}: {message.splitlines()[0] if message else message}", file=sys.stderr)
         return 2

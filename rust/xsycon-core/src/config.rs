@@ -184,6 +184,9 @@ fn plain_serde_message(message: &str) -> String {
         }
     }
     let mut m = message.to_string();
+    if let Some(i) = m.find("expected struct ") {
+        m.replace_range(i.., "expected a table of keys (see configs/paper.toml)");
+    }
     for (rust, plain) in [
         ("expected f64", "expected a number"),
         ("expected u32", "expected a whole number from 0 to 4294967295"),

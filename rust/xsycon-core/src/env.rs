@@ -8,9 +8,9 @@
 //! the next tick's urgency, field and environment updates. So each observation shows
 //! exactly the world the next moves will see, the same sequence as SPEC section 6.
 
-use crate::config::{Config, ObsScale};
+use crate::config::{Config, ObsScale, RewardConfig};
 use crate::error::{Error, Result};
-use crate::sim::{Action, EndReason, Simulation, Summary};
+use crate::sim::{Action, EndReason, Simulation, Summary, TickCredit};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
@@ -159,26 +159,8 @@ impl EnvWorld {
         Ok(end)
     }
 
-    /// The reward of each carrier for the last tick (see the `[reward]` config table):
-    /// work done, its share of completions, minus its share of the misses (split over
-    /// all carriers) and an energy cost per unit move; with `team`, every carrier gets
-    /// the sum over carriers.
     fn write_rewards(&self, rewards: &mut [f32]) {
-        let w = &self.sim.config().reward;
-        let credit = self.sim.credit();
-        let c = rewards.len() as f64;
-        let miss_share = w.miss * credit.missed as f64 / c;
-        let mut total = 0.0;
-        for (i, r) in rewards.iter_mut().enumerate() {
-            let v = w.work * credit.work[i] + w.completion * credit.completions[i]
-                - miss_share
-                - w.energy * credit.moves[i] as f64;
-            total += v;
-            *r = v as f32;
-        }
-        if w.team {
-            rewards.fill(total as f32);
-        }
+        rewards_from_credit(&self.sim.config().reward, self.sim.credit(), rewards);
     }
 
     /// Write every carrier's observation, row-major (carriers x observation_size).
@@ -268,6 +250,25 @@ impl EnvWorld {
     /// The episode's metrics so far (SPEC 10).
     pub fn summary(&self) -> Summary {
         self.sim.summary()
+    }
+}
+
+/// The reward of each carrier for one tick (see the `[reward]` config table): work done,
+/// its share of completions, minus its share of the misses (split over all carriers)
+/// and an energy cost per unit move; with `team`, every carrier gets the sum over carriers.
+pub fn rewards_from_credit(w: &RewardConfig, credit: &TickCredit, rewards: &mut [f32]) {
+    let c = rewards.len() as f64;
+    let miss_share = w.miss * credit.missed as f64 / c;
+    let mut total = 0.0;
+    for (i, r) in rewards.iter_mut().enumerate() {
+        let v = w.work * credit.work[i] + w.completion * credit.completions[i]
+            - miss_share
+            - w.energy * credit.moves[i] as f64;
+        total += v;
+        *r = v as f32;
+    }
+    if w.team {
+        rewards.fill(total as f32);
     }
 }
 
@@ -420,5 +421,30 @@ impl VecWorlds {
     /// The metrics and end kind of world `w` if its episode ended in the last step.
     pub fn finished(&self, w: usize) -> Option<&(Summary, StepEnd)> {
         self.finished.get(w)?.as_ref()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rewards_are_the_weighted_credit_by_hand() {
+        let w = RewardConfig { work: 0.1, completion: 10.0, miss: 20.0, energy: 0.01, team: false };
+        // Carrier 0 did 2 units of work and finished half a demand; carrier 1 moved once;
+        // carrier 2 idled. One demand was missed: 20 / 4 carriers each.
+        let credit = TickCredit {
+            work: vec![2.0, 0.0, 0.0, 0.0],
+            completions: vec![0.5, 0.0, 0.0, 0.0],
+            moves: vec![0, 1, 0, 1],
+            missed: 1,
+            served: 1,
+        };
+        let mut r = [0.0f32; 4];
+        rewards_from_credit(&w, &credit, &mut r);
+        assert_eq!(r, [(0.2 + 5.0 - 5.0) as f32, (-5.0 - 0.01) as f32, -5.0, (-5.0 - 0.01) as f32]);
+        let mut t = [0.0f32; 4];
+        rewards_from_credit(&RewardConfig { team: true, ..w }, &credit, &mut t);
+        assert_eq!(t, [(0.2 + 5.0 - 20.0 - 0.02) as f32; 4]);
     }
 }

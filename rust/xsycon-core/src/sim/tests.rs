@@ -99,7 +99,9 @@ fn hazard_field_is_reseeded_on_blocked_patches_and_decays_elsewhere() {
 #[test]
 fn field_update_conserves_mass_without_decay() {
     for diffusion in ["moore8", "vonneumann4"] {
-        let over: toml::Table = format!("decay_de = 0.0\nleak_de = 0.0\ndiffusion = \"{diffusion}\"").parse().unwrap();
+        // de_cap = 0: no cap, so the balance must hold exactly, with beaconed demands too.
+        let over: toml::Table =
+            format!("decay_de = 0.0\nleak_de = 0.0\nde_cap = 0.0\ndiffusion = \"{diffusion}\"").parse().unwrap();
         let mut sim = Simulation::new(Config::from_table(over).unwrap(), 3, false).unwrap();
         for _ in 0..50 {
             sim.step();
@@ -114,13 +116,11 @@ fn field_update_conserves_mass_without_decay() {
                     + if d.beacon { sim.cfg.beacon_bonus } else { 0.0 }
             })
             .sum();
-        let capped = sim.demands.iter().any(|d| sim.phi_de[d.patch as usize] > 20.0);
+        assert!(sim.demands.iter().any(|d| d.beacon), "a beaconed demand is part of the balance");
         sim.update_urgency();
         sim.update_fields();
         let after: f64 = sim.phi_de.iter().sum();
-        if !capped {
-            assert!((after - before - added).abs() < 1e-9 * after, "{diffusion}: {before} + {added} != {after}");
-        }
+        assert!((after - before - added).abs() < 1e-9 * after, "{diffusion}: {before} + {added} != {after}");
     }
 }
 
@@ -388,4 +388,204 @@ fn setup_places_carriers_on_free_patches_one_unit_apart() {
             }
         }
     }
+}
+
+#[test]
+fn origin_placement_keeps_all_but_the_last_carrier_away_from_the_origin() {
+    // With the reference model's rule, carriers still waiting at the origin block points
+    // within 1.0 of it: only the last carrier placed may land there. Without the rule,
+    // over many seeds some earlier carrier lands within 1.0 of the origin.
+    let near = |origin: bool, seed: u64| -> Vec<usize> {
+        let over: toml::Table =
+            format!("num_carriers = 100\nhazard = 0.0\ncarriers_start_at_origin = {origin}").parse().unwrap();
+        let sim = Simulation::new(Config::from_table(over).unwrap(), seed, false).unwrap();
+        (0..100).filter(|&i| sim.torus.distance(sim.carriers[i].x, sim.carriers[i].y, 0.0, 0.0) <= 1.0).collect()
+    };
+    let mut plain_hits = 0;
+    for seed in 0..40 {
+        assert!(near(true, seed).iter().all(|&i| i == 99), "seed {seed}: {:?}", near(true, seed));
+        plain_hits += near(false, seed).iter().filter(|&&i| i < 99).count();
+    }
+    // 99 carriers over 1089 patches, a disc of area pi: about 99 * pi / 1089 = 0.29 per seed.
+    assert!(plain_hits >= 3, "without the rule carriers do land near the origin ({plain_hits})");
+}
+
+/// A carrier alone at the centre of (0, 0), heading north, on a quiet world.
+fn lone(heading: f64) -> Simulation {
+    let mut sim = quiet(1);
+    place(&mut sim, 0, 0.0, 0.0, heading);
+    sim
+}
+
+#[test]
+fn each_action_moves_as_specified() {
+    for (action, to) in [
+        (Action::North, (0.0, 1.0)),
+        (Action::East, (1.0, 0.0)),
+        (Action::South, (0.0, -1.0)),
+        (Action::West, (-1.0, 0.0)),
+    ] {
+        let mut sim = lone(45.0);
+        sim.action_turn(0, action);
+        let c = sim.carriers[0];
+        assert!(close(c.x, to.0) && close(c.y, to.1), "{action:?}: {c:?}");
+        let heading = (to.0 as f64).atan2(to.1).to_degrees().rem_euclid(360.0);
+        assert!(close(c.heading(), heading), "{action:?} faces its neighbour: {}", c.heading());
+        assert_eq!(c.energy, 1, "{action:?}");
+        assert_eq!(sim.carrier_patch(0), sim.torus.index(to.0 as i32, to.1 as i32), "index follows the carrier");
+    }
+    // Stay: nothing changes but the coverage count.
+    let mut sim = lone(45.0);
+    sim.action_turn(0, Action::Stay);
+    assert_eq!(sim.carriers[0], lone(45.0).carriers[0]);
+    assert_eq!(sim.coverage.iter().sum::<u64>(), 1);
+    // Into a blocked neighbour: the heading turns, the carrier stays, no energy is spent.
+    let mut sim = lone(0.0);
+    set_blocked(&mut sim, 1, 0);
+    sim.action_turn(0, Action::East);
+    let c = sim.carriers[0];
+    assert!(close(c.x, 0.0) && close(c.y, 0.0) && close(c.heading(), 90.0) && c.energy == 0, "{c:?}");
+    // Sidestep turns by +-sidestep_deg and advances; wander by one of -90, -45, 45, 90.
+    let (mut seen_side, mut seen_wander) = (std::collections::BTreeSet::new(), std::collections::BTreeSet::new());
+    for k in 0..200 {
+        let mut sim = lone(0.0);
+        sim.rng = SimRng::seed_from_u64(k);
+        sim.action_turn(0, Action::Sidestep);
+        let c = sim.carriers[0];
+        let h = c.heading().round() as i64;
+        assert!(h == 30 || h == 330, "sidestep heading {h}");
+        assert!(close(c.x, (h as f64).to_radians().sin()) && close(c.y, (h as f64).to_radians().cos()));
+        seen_side.insert(h);
+        let mut sim = lone(0.0);
+        sim.rng = SimRng::seed_from_u64(k);
+        sim.action_turn(0, Action::Wander);
+        let h = sim.carriers[0].heading().round() as i64;
+        assert!([270, 315, 45, 90].contains(&h), "wander heading {h}");
+        assert_eq!(sim.carriers[0].energy, 1);
+        seen_wander.insert(h);
+    }
+    assert_eq!(seen_side.len(), 2, "both sidestep directions occur");
+    assert_eq!(seen_wander.len(), 4, "all four wander turns occur");
+}
+
+#[test]
+fn required_time_is_60_plus_uniform_0_to_59() {
+    let mut sim = quiet(1);
+    let mut seen = std::collections::BTreeSet::new();
+    for _ in 0..3000 {
+        sim.create_demand();
+        let d = sim.demands.pop().unwrap();
+        sim.has_demand[d.patch as usize] = false;
+        assert_eq!(d.remaining, d.required_time as f64);
+        seen.insert(d.required_time);
+    }
+    // 3000 draws of 60 values: each is seen with probability 1 - (59/60)^3000 > 1 - 1e-21.
+    assert_eq!(seen.iter().copied().collect::<Vec<_>>(), (60..=119).collect::<Vec<_>>());
+}
+
+#[test]
+fn new_demands_go_to_free_patches_only() {
+    let mut sim = quiet(1);
+    let n = sim.torus.num_patches();
+    // Block every patch but three; put a demand on one of those: the next two demands
+    // must take the other two, and a fourth finds no patch at all.
+    let free: Vec<usize> = vec![5, 500, 1000];
+    for p in 0..n {
+        if !free.contains(&p) {
+            sim.blocked[p] = true;
+        }
+    }
+    let (fx, fy) = sim.torus.coords(free[0]);
+    add_demand(&mut sim, fx, fy, 60);
+    sim.create_demand();
+    sim.create_demand();
+    let mut patches: Vec<usize> = sim.demands.iter().map(|d| d.patch as usize).collect();
+    patches.sort();
+    assert_eq!(patches, free);
+    sim.create_demand();
+    assert_eq!(sim.demands.len(), 3, "no free patch: nothing happens");
+    assert_eq!(sim.spawned, 3);
+}
+
+#[test]
+fn arrivals_stop_at_max_active_des() {
+    let over: toml::Table =
+        "num_carriers = 1\nhazard = 0.0\ninitial_des = 0\np_new_de = 1.0\nmax_active_des = 3\nservice_rate = 0.0"
+            .parse()
+            .unwrap();
+    let mut sim = Simulation::new(Config::from_table(over).unwrap(), 5, false).unwrap();
+    // No service (rate 0), no misses yet: every tick with fewer than 3 active demands adds one.
+    for t in 1..=20u32 {
+        sim.step();
+        assert_eq!((sim.spawned, sim.demands.len() as u32), (t.min(3), t.min(3)), "tick {t}");
+    }
+    // One demand ends: the next tick adds one again.
+    sim.end_demand(0, true);
+    sim.demands.retain(|d| d.t_create != u32::MAX);
+    sim.step();
+    assert_eq!((sim.spawned, sim.demands.len()), (4, 3));
+}
+
+#[test]
+fn carriers_move_in_a_fresh_random_order_every_tick() {
+    let mut sim = quiet(20);
+    let mut orders = std::collections::BTreeSet::new();
+    for _ in 0..10 {
+        sim.step();
+        let mut sorted = sim.order.clone();
+        sorted.sort();
+        assert_eq!(sorted, (0..20).collect::<Vec<u32>>(), "a permutation of the carriers");
+        orders.insert(sim.order.clone());
+    }
+    assert_eq!(orders.len(), 10, "a new order each tick");
+}
+
+#[test]
+fn coverage_bins_follow_spec_9() {
+    // 33 wide: bin width 33/16 = 2.0625; pxcor -16 -> bin 0, -14 -> 0, -13 -> 1, 16 -> 15.
+    let sim = quiet(1);
+    let bin = |px: i32, py: i32| sim.coverage_bin[sim.torus.index(px, py)] as usize;
+    for (px, ix) in [(-16, 0), (-14, 0), (-13, 1), (0, 7), (14, 14), (15, 15), (16, 15)] {
+        let expected = ((px + 16) as f64 / (33.0 / 16.0)).floor() as usize;
+        assert_eq!(expected, ix, "the table above is SPEC 9's formula");
+        assert_eq!(bin(px, -16), ix, "x bin of pxcor {px}");
+        assert_eq!(bin(-16, px), ix * 16, "y bin of pycor {px}");
+    }
+}
+
+#[test]
+fn field_var_is_the_sample_variance_of_phi_de() {
+    let mut sim = quiet(1);
+    add_demand(&mut sim, 0, 0, 60);
+    sim.update_urgency();
+    sim.update_fields();
+    let n = sim.phi_de.len() as f64;
+    let mean = sim.phi_de.iter().sum::<f64>() / n;
+    let var = sim.phi_de.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let before = sim.tally.clone();
+    sim.sample_statistics();
+    assert!(close(sim.tally.field_mean_sum - before.field_mean_sum, mean));
+    assert!((sim.tally.field_var_sum - before.field_var_sum - var).abs() < 1e-12 * var.max(1.0), "n - 1, not n");
+}
+
+#[test]
+fn tick_credit_splits_work_and_completions_among_the_servers() {
+    let mut sim = quiet(3);
+    park_all(&mut sim);
+    // Two carriers within service_radius of a demand needing 2 units: both work 1, it
+    // completes this tick, each gets half the completion; the third carrier gets nothing.
+    add_demand(&mut sim, 0, 0, 2);
+    place(&mut sim, 0, 1.0, 0.0, 0.0);
+    place(&mut sim, 1, -1.0, 0.0, 0.0);
+    sim.clear_credit();
+    sim.service();
+    let c = sim.credit();
+    assert_eq!((c.work.clone(), c.completions.clone()), (vec![1.0, 1.0, 0.0], vec![0.5, 0.5, 0.0]));
+    assert_eq!((c.served, c.missed), (1, 0));
+    // A move is credited once per unit move, a blocked move not at all.
+    sim.clear_credit();
+    sim.action_turn(2, Action::North);
+    set_blocked(&mut sim, 2, 0);
+    sim.action_turn(0, Action::East);
+    assert_eq!(sim.credit().moves, vec![0, 0, 1]);
 }
