@@ -200,7 +200,13 @@ def energy_vs_miss(ours, ref, out: Path) -> Path:
     # One range and one colour scale for both panels, so that they compare at a glance.
     xs = np.concatenate([r["miss_rate"] for _, r in panels])
     ys = np.concatenate([r["energy_per_task"] for _, r in panels])
-    extent = (float(xs.min()), float(xs.max()), float(ys.min()), float(ys.max()))
+
+    def span(v: np.ndarray) -> tuple[float, float]:
+        lo, hi = float(v.min()), float(v.max())
+        pad = 0.0 if hi > lo else max(abs(lo) * 0.05, 1e-3)  # all runs equal: a cell around them
+        return lo - pad, hi + pad
+
+    extent = (*span(xs), *span(ys))
     data, bins = [], []
     for ax, (label, runs) in zip(axes[0], panels):
         hb = ax.hexbin(runs["miss_rate"], runs["energy_per_task"], gridsize=25, cmap="viridis", mincnt=1, extent=extent)
@@ -210,12 +216,12 @@ def energy_vs_miss(ours, ref, out: Path) -> Path:
             ylabel="energy per task (unit moves per served demand)",
             title=f"{label}: {len(runs['miss_rate'])} runs",
         )
-        data.append(
-            [label, len(runs["miss_rate"]), float(np.corrcoef(runs["miss_rate"], runs["energy_per_task"])[0, 1])]
-        )
-    top = max(float(hb.get_array().max()) for hb in bins)
+        x, y = runs["miss_rate"], runs["energy_per_task"]
+        r = float(np.corrcoef(x, y)[0, 1]) if x.std() > 0 and y.std() > 0 else float("nan")
+        data.append([label, len(x), r])
+    top = max([float(hb.get_array().max()) for hb in bins if hb.get_array().size] + [1.0])
     for hb in bins:
-        hb.set_norm(LogNorm(vmin=1, vmax=max(top, 1.0)))
+        hb.set_norm(LogNorm(vmin=1, vmax=top))
     fig.colorbar(bins[-1], ax=axes[0].tolist(), label="runs per cell (one scale for all panels)")
     fig.suptitle("Energy per task vs miss rate, all runs")
     return _save(fig, out / "energy_vs_miss_hexbin.png", data, ["source", "runs", "pearson_r"])

@@ -102,6 +102,7 @@ def profile_report(out_dir: str, size: int = 61, ticks: int = 3000) -> tuple[str
 
     rows = ["| diffusion | d | decay | l theory | l fitted | relative error |", "|---|---|---|---|---|---|"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    data: list[list[object]] = []
     for ax, diffusion in zip(axes, ("moore8", "vonneumann4")):
         r, phi, _ = steady_profile(diffusion, 0.2, 0.02, 0.0, size, ticks)
         _, leaky, _ = steady_profile(diffusion, 0.2, 0.02, 0.01, size, ticks)
@@ -113,6 +114,10 @@ def profile_report(out_dir: str, size: int = 61, ticks: int = 3000) -> tuple[str
         ax.semilogy(r, phi, "o", label="steady phi_de, no leak (simulated)")
         ax.semilogy(r[leaky > 0], leaky[leaky > 0], "s", mfc="none", label="with leak_de = 0.01 (simulated)")
         ax.semilogy(rr, scale * k0(rr / lt), "-", label=f"theory: A K0(r / l), l = {lt:.2f}")
+        data += [
+            [diffusion, float(ri), float(p), float(q), float(scale * k0(ri / lt)) if ri > 0 else ""]
+            for ri, p, q in zip(r, phi, leaky)
+        ]
         cut = int(np.argmax(leaky == 0))
         ax.axvline(cut, color="grey", ls=":", label=f"leak cut-off: phi_de = 0 from r = {cut}")
         ax.set(
@@ -127,11 +132,20 @@ def profile_report(out_dir: str, size: int = 61, ticks: int = 3000) -> tuple[str
         r, phi, _ = steady_profile(diffusion, 0.8, 0.002, 0.0, 121, 4000)
         lt, lf = hydraulic_length(0.8, 0.002, diffusion), fit_decay_length(r, phi, 2, 50)
         rows.append(f"| {diffusion} | 0.8 | 0.002 | {lt:.3f} | {lf:.3f} | {lf / lt - 1:+.1%} |")
-    fig.suptitle("Steady demand field around one fixed source: simulation vs continuum theory")
+    fig.suptitle(
+        "Steady demand field around one fixed source: simulation vs continuum theory\n"
+        "(made by: xsycon theory --out DIR)"
+    )
     fig.tight_layout()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "hydraulic_length.png"
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    import csv
+
+    with open(path.with_suffix(".csv"), "w", newline="") as f:  # the numbers behind the figure
+        w = csv.writer(f)
+        w.writerow(["diffusion", "r", "phi_de_no_leak", "phi_de_leak_0.01", "theory_k0"])
+        w.writerows(data)
     return str(path), "\n".join(rows) + "\n"

@@ -418,6 +418,24 @@ fn lone(heading: f64) -> Simulation {
 }
 
 #[test]
+fn action_indices_are_the_documented_table() {
+    // The env's Discrete(7): 0 stay, 1-4 north/east/south/west, 5 sidestep, 6 wander.
+    let table = [
+        Action::Stay,
+        Action::North,
+        Action::East,
+        Action::South,
+        Action::West,
+        Action::Sidestep,
+        Action::Wander,
+    ];
+    for (k, a) in table.iter().enumerate() {
+        assert_eq!(Action::from_index(k as i64), Some(*a), "action {k}");
+    }
+    assert_eq!((Action::from_index(-1), Action::from_index(7)), (None, None));
+}
+
+#[test]
 fn each_action_moves_as_specified() {
     for (action, to) in [
         (Action::North, (0.0, 1.0)),
