@@ -20,26 +20,31 @@ from xsycon_env.stats import welch_t
 KAPPAS = (0.5, 0.8, 1.2, 1.6)
 
 
-def parity(seeds: int = 30, seed: int = 1, jobs: int = 2) -> list[dict]:
+def parity(seeds: int = 30, seed: int = 1, jobs: int = 2, kappas: tuple[float, ...] = KAPPAS) -> list[dict]:
+    """Welch's t per (kappa, metric) of greedy through the env against the built-in
+    controller, on ``seeds`` seeded episodes each (independent seeds of the same setting)."""
+    import csv
+    import tempfile
+    from pathlib import Path
+
     import xsycon_env as xs
 
     rows = []
-    for kappa in KAPPAS:
-        cfg = xs.load_config(hazard=0.15, p_new_de=0.03, kappa=kappa)
-        env_runs = run_episodes(cfg, "greedy", seeds, seed, threads=jobs, label=f"env greedy, kappa {kappa}")
-        path = f"/tmp/xsycon_parity_{kappa}.toml"
-        with open(path, "w") as f:
-            f.write(f"hazard = 0.15\np_new_de = 0.03\nkappa = {kappa}\n[sweep]\nseeds = {seeds}\nseed_start = {seed}\n")
-        out = f"/tmp/xsycon_parity_{kappa}.csv"
-        xs.run_sweep(path, out, jobs=jobs)
-        import csv
-
-        with open(out) as f:
-            builtin = list(csv.DictReader(f))
-        for m, title in REPORTED:
-            a = np.array([r[m] for r in env_runs], float)
-            b = np.array([float(r[m]) for r in builtin])
-            rows.append({"kappa": kappa, "metric": title, "env": a.mean(), "builtin": b.mean(), "t": welch_t(a, b)})
+    with tempfile.TemporaryDirectory(prefix="xsycon_parity_") as tmp:
+        for kappa in kappas:
+            cfg = xs.load_config(hazard=0.15, p_new_de=0.03, kappa=kappa)
+            env_runs = run_episodes(cfg, "greedy", seeds, seed, threads=jobs, label=f"env greedy, kappa {kappa}")
+            spec, out = Path(tmp) / f"k{kappa}.toml", Path(tmp) / f"k{kappa}.csv"
+            spec.write_text(
+                f"hazard = 0.15\np_new_de = 0.03\nkappa = {kappa}\n[sweep]\nseeds = {seeds}\nseed_start = {seed}\n"
+            )
+            xs.run_sweep(spec, out, jobs=jobs)
+            with open(out) as f:
+                builtin = list(csv.DictReader(f))
+            for m, _ in REPORTED:
+                a = np.array([r[m] for r in env_runs], float)
+                b = np.array([float(r[m]) for r in builtin])
+                rows.append({"kappa": kappa, "metric": m, "env": a.mean(), "builtin": b.mean(), "t": welch_t(a, b)})
     return rows
 
 

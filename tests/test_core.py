@@ -53,7 +53,17 @@ def test_unknown_key_in_a_file_names_the_file(tmp_path):
 
 @pytest.mark.parametrize("path", env_config_files(), ids=lambda p: str(p.relative_to(CONFIGS)))
 def test_every_config_file_loads_and_runs(path):
+    import tomllib
+
     cfg = xs.load_config(path, **SMALL)
+    # Every key the file sets took effect (nested tables key by key).
+    d = cfg.to_dict()
+    for key, value in tomllib.loads(path.read_text()).items():
+        if isinstance(value, dict):
+            for sub, v in value.items():
+                assert d[key][sub] == v, f"{path.name}: {key}.{sub}"
+        elif key not in SMALL:
+            assert d[key] == value, f"{path.name}: {key}"
     out = xs.Simulation(cfg, seed=1).run()
     assert out["ticks"] == 300
 
@@ -63,6 +73,20 @@ def test_every_sweep_file_loads():
         if "[sweep]" in p.read_text():
             cols = xs.sweep_columns(p)
             assert cols[:5] == ["num_carriers", "p_new_de", "hazard", "kappa", "seed"]
+
+
+def test_the_paper_sweep_is_the_published_grid():
+    import tomllib
+
+    spec = tomllib.loads((CONFIGS / "paper_sweep.toml").read_text())["sweep"]
+    grid = spec["grid"]
+    assert grid == {
+        "num_carriers": [10, 25, 50, 100],
+        "p_new_de": [0.02, 0.03, 0.04, 0.06],
+        "hazard": [0.10, 0.15, 0.22, 0.28],
+        "kappa": [0.5, 0.8, 1.2, 1.6],
+    }
+    assert (spec["seeds"], spec.get("seed_start", 1)) == (10, 1)  # 256 settings x 10 seeds = 2,560 runs
 
 
 def test_config_round_trips_and_pickles():

@@ -62,8 +62,19 @@ def test_render(monkeypatch):
     env.reset(seed=1)
     frame = env.render()
     assert frame.shape == (15 * 12, 21 * 12, 3) and frame.dtype == np.uint8
-    # Blocked cells are grey, carriers cyan: both present in the picture.
-    assert (frame.reshape(-1, 3) == (80, 220, 255)).all(axis=1).any()
+    # Blocked cells are grey, carriers cyan: both present in the picture, and every
+    # blocked cell's centre pixel is grey (unless a carrier's dot covers it), with north
+    # up for the cells exactly as for the carriers.
+    from xsycon_env.render import BLOCKED_RGB, CARRIER_RGB
+
+    pixels = frame.reshape(-1, 3)
+    assert (pixels == CARRIER_RGB).all(axis=1).any()
+    blocked = np.asarray(env.world.blocked)
+    assert blocked.any()
+    h = blocked.shape[0]
+    for r, c in zip(*np.nonzero(blocked)):
+        centre = frame[(h - 1 - r) * 12 + 6, c * 12 + 6]  # row 0 of the world (south) is drawn at the bottom
+        assert tuple(centre) == BLOCKED_RGB or tuple(centre) == CARRIER_RGB, (r, c, centre)
 
 
 def test_metadata_and_spaces_are_cached():
@@ -121,6 +132,20 @@ def test_optional_features_extend_the_observation():
     o = np.stack(list(obs.values()))
     np.testing.assert_allclose(o[:, 21] ** 2 + o[:, 22] ** 2, 1.0, rtol=1e-5)
     assert all(env.observation_space(a).contains(v) for a, v in obs.items())
+    # demands_nearby: the number of demands within service_radius, computed here by hand.
+    world = env.world
+    carriers, d = np.asarray(world.carriers), world.demands
+    w, h, r = int(env.config.world_width), int(env.config.world_height), float(env.config.service_radius)
+    for _ in range(60):  # walk until some carrier has a demand nearby
+        for i, (x, y) in enumerate(carriers[:, :2]):
+            dx = (np.asarray(d["pxcor"]) - x + w / 2) % w - w / 2
+            dy = (np.asarray(d["pycor"]) - y + h / 2) % h - h / 2
+            assert o[i, 23] == int((np.hypot(dx, dy) <= r).sum()), i
+        if o[:, 23].max() > 0:
+            break
+        obs, *_ = env.step({a: 1 + (k % 4) for k, a in enumerate(env.agents)})
+        o, carriers, d = np.stack(list(obs.values())), np.asarray(world.carriers), world.demands
+    assert o[:, 23].max() > 0, "some carrier came within reach of a demand"
 
 
 def test_sensor_noise_does_not_change_the_dynamics():

@@ -121,8 +121,13 @@ def test_sb3_algorithms_learn(algo):
         "DQN": {"learning_starts": 100, "buffer_size": 5000},
     }[algo]
     model = getattr(sb3, algo)("MlpPolicy", venv, seed=0, **kwargs)
+    before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(2000)
     assert model.num_timesteps >= 2000
+    # Learning happened: the policy's parameters moved (a broken reward or buffer hookup
+    # that feeds nothing to the optimiser leaves them where they started).
+    changed = sum(not bool((a == b.detach()).all()) for a, b in zip(before, model.policy.parameters()))
+    assert changed > 0, f"{algo}: no parameter changed"
 
 
 def test_supersuit_still_wraps_the_parallel_env():

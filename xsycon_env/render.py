@@ -31,10 +31,12 @@ def frame(world: Any, cell_px: int = CELL_PX) -> np.ndarray:
     """An (H * cell_px, W * cell_px, 3) uint8 picture of a World or Simulation:
     phi_de as heat, blocked cells grey, demands as squares (red before first contact,
     yellow once the beacon is on), carriers as cyan dots. North is up."""
-    phi = np.asarray(world.phi_de)
+    # Array row 0 is min_pycor (south); image row 0 is the top (north): flip the rows,
+    # as to_pixel below does for carriers and demands.
+    phi = np.asarray(world.phi_de)[::-1]
     h, w = phi.shape
     img = _heat(phi)
-    img[np.asarray(world.blocked)] = BLOCKED_RGB
+    img[np.asarray(world.blocked)[::-1]] = BLOCKED_RGB
     img = np.repeat(np.repeat(img, cell_px, axis=0), cell_px, axis=1)
     min_px, min_py = -(w // 2), -(h // 2)
 
