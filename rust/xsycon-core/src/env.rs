@@ -11,7 +11,6 @@
 use crate::config::{Config, ObsScale, RewardConfig};
 use crate::error::{Error, Result};
 use crate::sim::{Action, EndReason, Simulation, Summary, TickCredit};
-use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
 
@@ -274,7 +273,7 @@ pub fn rewards_from_credit(w: &RewardConfig, credit: &TickCredit, rewards: &mut 
 
 fn noise_rng(seed: u64) -> Pcg64 {
     // A stream of its own, so sensor noise never changes the dynamics.
-    Pcg64::seed_from_u64(seed ^ 0x5EED_0F5E_4503_0B5E)
+    crate::rng::stream(seed, crate::rng::Stream::SensorNoise)
 }
 
 /// A batch of worlds stepped as one flat batch of agents (world-major: agent

@@ -4,7 +4,8 @@
 //! a column pass that finishes the stencil (and, for phi_de, the statistics' sums).
 //! Both are plain loops over contiguous rows, so they vectorise.
 
-use crate::config::Diffusion;
+use crate::config::{Config, Diffusion};
+use crate::demands::Demand;
 
 /// Define `pub fn $name` that runs `$body_fn` compiled for AVX2 when the CPU has it and
 /// for baseline x86-64 (SSE2) otherwise. The two compile the same element-wise IEEE
@@ -48,6 +49,48 @@ simd_dispatch!(
     /// Sum and sum of squares of `v`; see [`sum_and_sumsq_body`].
     sum_and_sumsq, sum_and_sumsq_avx2, sum_and_sumsq_body, (v: &[f64]) -> (f64, f64)
 );
+
+/// The two fields (SPEC 1: phi_de and phi_hz on every patch, row-major) with the
+/// scratch their update reuses and the sums of phi_de the statistics read.
+#[derive(Debug, Clone)]
+pub struct Fields {
+    pub(crate) de: Vec<f64>,
+    pub(crate) hz: Vec<f64>,
+    scratch: DiffusionScratch,
+    /// Sum and sum of squares of phi_de after the last update.
+    pub(crate) de_sums: (f64, f64),
+}
+
+impl Fields {
+    /// Both fields zero (SPEC 3.1).
+    pub fn new(num_patches: usize) -> Fields {
+        Fields {
+            de: vec![0.0; num_patches],
+            hz: vec![0.0; num_patches],
+            scratch: DiffusionScratch::new(num_patches),
+            de_sums: (0.0, 0.0),
+        }
+    }
+
+    /// The field update of SPEC 4, in its order: decay, leak, hazard reseed, demand
+    /// sources (capped), then diffusion of phi_de and of phi_hz.
+    pub(crate) fn update(&mut self, cfg: &Config, width: usize, blocked: &[bool], demands: &[Demand]) {
+        decay_demand(&mut self.de, 1.0 - cfg.decay_de, cfg.leak_de);
+        decay_hazard(&mut self.hz, 1.0 - cfg.decay_hz, blocked, cfg.hz_source);
+        for d in demands {
+            let p = d.patch as usize;
+            let bonus = if d.beacon { cfg.beacon_bonus } else { 0.0 };
+            self.de[p] += cfg.s0 + cfg.alpha * d.urgency + bonus;
+            if cfg.de_cap > 0.0 {
+                self.de[p] = self.de[p].min(cfg.de_cap);
+            }
+        }
+        diffuse(&mut self.de, width, cfg.diff_de, cfg.diffusion, &mut self.scratch);
+        diffuse(&mut self.hz, width, cfg.diff_hz, cfg.diffusion, &mut self.scratch);
+        // phi_de does not change again before this tick's statistics are sampled.
+        self.de_sums = sum_and_sumsq(&self.de);
+    }
+}
 
 #[inline(always)]
 fn decay_demand_body(v: &mut [f64], keep: f64, leak: f64) {

@@ -6,11 +6,16 @@
 //! Python in it; `xsycon-py` binds it.
 
 pub mod config;
+pub mod demands;
 pub mod env;
 pub mod error;
 pub mod fields;
+pub mod fleet;
+pub mod hazards;
 pub mod memory;
+pub mod metrics;
 pub mod reference;
+pub mod rng;
 pub mod runner;
 pub mod sim;
 pub mod sweep;

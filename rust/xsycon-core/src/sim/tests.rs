@@ -3,6 +3,30 @@
 use super::*;
 
 /// A quiet world: no hazards, no demands, no arrivals, no hazard events, no noise.
+/// The phases and turns the tests drive one at a time, reached through the components.
+impl Simulation {
+    fn greedy_turn(&mut self, i: usize) {
+        let (fleet, mut cx) = self.turn_context();
+        fleet.greedy_turn(i, &mut cx);
+    }
+    fn action_turn(&mut self, i: usize, action: Action) {
+        let (fleet, mut cx) = self.turn_context();
+        fleet.action_turn(i, action, &mut cx);
+    }
+    fn push_demand(&mut self, patch: usize, required: u32) -> usize {
+        self.demands.push(&self.torus, patch, required, self.ticks, &mut self.metrics)
+    }
+    fn hazard_event(&mut self) {
+        self.hazards.event(&self.cfg, &mut self.fields.hz, &mut self.rng);
+    }
+    fn end_demand(&mut self, k: usize, missed: bool) {
+        self.demands.end(k, self.ticks, missed, &mut self.metrics);
+    }
+    fn clear_credit(&mut self) {
+        self.metrics.clear_credit();
+    }
+}
+
 fn quiet(carriers: u32) -> Simulation {
     let over: toml::Table = format!(
         "num_carriers = {carriers}\nhazard = 0.0\ninitial_des = 0\np_new_de = 0.0\np_hazard_change = 0.0\ntie_noise = 0.0"
@@ -15,24 +39,24 @@ fn quiet(carriers: u32) -> Simulation {
 
 fn place(sim: &mut Simulation, i: usize, x: f64, y: f64, heading: f64) {
     let (x, y) = sim.torus.wrap_point(x, y);
-    sim.unlink(i);
+    sim.fleet.unlink(i);
     let (hx, hy) = heading.to_radians().sin_cos();
-    sim.carriers[i] = Carrier { x, y, hx, hy, energy: sim.carriers[i].energy };
+    sim.fleet.carriers[i] = Carrier { x, y, hx, hy, energy: sim.fleet.carriers[i].energy };
     let p = sim.torus.patch_of(x, y);
-    sim.link(i, p);
+    sim.fleet.link(i, p);
 }
 
 /// Park carriers far from the action (spread along y = -12).
 fn park_all(sim: &mut Simulation) {
-    for i in 0..sim.carriers.len() {
+    for i in 0..sim.fleet.carriers.len() {
         place(sim, i, -15.0 + 3.0 * i as f64, -12.0, 0.0);
     }
 }
 
 fn set_blocked(sim: &mut Simulation, px: i32, py: i32) {
     let p = sim.torus.index(px, py);
-    sim.blocked[p] = true;
-    sim.n_blocked += 1;
+    sim.hazards.blocked[p] = true;
+    sim.hazards.n_blocked += 1;
 }
 
 fn add_demand(sim: &mut Simulation, px: i32, py: i32, required: u32) -> usize {
@@ -51,36 +75,36 @@ fn urgency_grows_and_is_clamped() {
     for _ in 0..3 {
         sim.update_urgency();
     }
-    assert!(close(sim.demands[0].urgency, 3.0 * 0.05));
+    assert!(close(sim.demands.active[0].urgency, 3.0 * 0.05));
     for _ in 0..1000 {
         sim.update_urgency();
     }
-    assert_eq!(sim.demands[0].urgency, sim.cfg.u_max);
+    assert_eq!(sim.demands.active[0].urgency, sim.cfg.u_max);
 }
 
 #[test]
 fn demand_source_is_reseeded_then_capped() {
     let mut sim = quiet(1);
     park_all(&mut sim);
-    sim.phi_de.fill(0.0);
+    sim.fields.de.fill(0.0);
     sim.cfg.diff_de = 0.0;
     sim.cfg.decay_de = 0.0;
     sim.cfg.leak_de = 0.0;
     let k = add_demand(&mut sim, 3, 4, 60);
-    sim.demands[k].urgency = 2.0;
+    sim.demands.active[k].urgency = 2.0;
     sim.update_fields();
     let p = sim.torus.index(3, 4);
-    assert!(close(sim.phi_de[p], 1.0 + 0.3 * 2.0), "s0 + alpha u");
-    sim.demands[k].beacon = true;
+    assert!(close(sim.fields.de[p], 1.0 + 0.3 * 2.0), "s0 + alpha u");
+    sim.demands.active[k].beacon = true;
     sim.update_fields();
-    assert!(close(sim.phi_de[p], 2.0 * 1.6 + 4.0), "plus beacon_bonus");
+    assert!(close(sim.fields.de[p], 2.0 * 1.6 + 4.0), "plus beacon_bonus");
     for _ in 0..10 {
         sim.update_fields();
     }
-    assert_eq!(sim.phi_de[p], 25.0, "capped at de_cap");
+    assert_eq!(sim.fields.de[p], 25.0, "capped at de_cap");
     sim.cfg.de_cap = 0.0;
     sim.update_fields();
-    assert!(sim.phi_de[p] > 25.0, "de_cap = 0 means no cap");
+    assert!(sim.fields.de[p] > 25.0, "de_cap = 0 means no cap");
 }
 
 #[test]
@@ -90,10 +114,10 @@ fn hazard_field_is_reseeded_on_blocked_patches_and_decays_elsewhere() {
     sim.cfg.diff_hz = 0.0;
     set_blocked(&mut sim, 0, 0);
     let (b, f) = (sim.torus.index(0, 0), sim.torus.index(5, 5));
-    sim.phi_hz[f] = 2.0;
+    sim.fields.hz[f] = 2.0;
     sim.update_fields();
-    assert_eq!(sim.phi_hz[b], 12.0);
-    assert!(close(sim.phi_hz[f], 2.0 * 0.99));
+    assert_eq!(sim.fields.hz[b], 12.0);
+    assert!(close(sim.fields.hz[f], 2.0 * 0.99));
 }
 
 #[test]
@@ -106,9 +130,10 @@ fn field_update_conserves_mass_without_decay() {
         for _ in 0..50 {
             sim.step();
         }
-        let before: f64 = sim.phi_de.iter().sum();
+        let before: f64 = sim.fields.de.iter().sum();
         let added: f64 = sim
             .demands
+            .active
             .iter()
             .map(|d| {
                 sim.cfg.s0
@@ -116,10 +141,10 @@ fn field_update_conserves_mass_without_decay() {
                     + if d.beacon { sim.cfg.beacon_bonus } else { 0.0 }
             })
             .sum();
-        assert!(sim.demands.iter().any(|d| d.beacon), "a beaconed demand is part of the balance");
+        assert!(sim.demands.active.iter().any(|d| d.beacon), "a beaconed demand is part of the balance");
         sim.update_urgency();
         sim.update_fields();
-        let after: f64 = sim.phi_de.iter().sum();
+        let after: f64 = sim.fields.de.iter().sum();
         assert!((after - before - added).abs() < 1e-9 * after, "{diffusion}: {before} + {added} != {after}");
     }
 }
@@ -128,19 +153,19 @@ fn field_update_conserves_mass_without_decay() {
 fn greedy_moves_to_the_best_neighbour_and_advances_one_unit() {
     let mut sim = quiet(1);
     place(&mut sim, 0, 0.3, 0.2, 0.0);
-    sim.phi_de.fill(0.0);
-    sim.phi_hz.fill(0.0);
+    sim.fields.de.fill(0.0);
+    sim.fields.hz.fill(0.0);
     let east = sim.torus.index(1, 0);
-    sim.phi_de[east] = 1.0;
+    sim.fields.de[east] = 1.0;
     sim.greedy_turn(0);
     // Faces the centre of (1, 0) from (0.3, 0.2) and moves one unit along that line.
     let (dx, dy) = (0.7f64, -0.2f64);
     let n = dx.hypot(dy);
-    let c = sim.carriers[0];
+    let c = sim.fleet.carriers[0];
     assert!(close(c.x, 0.3 + dx / n) && close(c.y, 0.2 + dy / n), "{c:?}");
     assert!(close(c.heading(), dx.atan2(dy).to_degrees()));
     assert_eq!(c.energy, 1);
-    assert_eq!(sim.coverage.iter().sum::<u64>(), 1, "coverage bumped once, before the move");
+    assert_eq!(sim.metrics.coverage.counts.iter().sum::<u64>(), 1, "coverage bumped once, before the move");
 }
 
 #[test]
@@ -148,42 +173,42 @@ fn hazard_penalty_and_crowd_penalty_change_the_argmax() {
     let mut sim = quiet(3);
     park_all(&mut sim);
     place(&mut sim, 0, 0.0, 0.0, 0.0);
-    sim.phi_de.fill(0.0);
-    sim.phi_hz.fill(0.0);
+    sim.fields.de.fill(0.0);
+    sim.fields.hz.fill(0.0);
     let (north, east) = (sim.torus.index(0, 1), sim.torus.index(1, 0));
-    sim.phi_de[north] = 1.0;
-    sim.phi_de[east] = 0.9;
+    sim.fields.de[north] = 1.0;
+    sim.fields.de[east] = 0.9;
     // Two carriers standing on the north patch: 1.0 - 2 x 0.15 = 0.7 < 0.9.
     place(&mut sim, 1, -0.3, 1.3, 0.0);
     place(&mut sim, 2, 0.3, 1.3, 0.0);
     sim.greedy_turn(0);
-    assert_eq!(sim.carrier_patch[0] as usize, east, "crowd penalty sends it east");
+    assert_eq!(sim.fleet.carrier_patch[0] as usize, east, "crowd penalty sends it east");
     // Hazard: with kappa 0.5, phi_hz 0.4 on east makes it 0.9 - 0.2 = 0.7 < 0.75 (west).
     let mut sim = quiet(1);
     place(&mut sim, 0, 0.0, 0.0, 0.0);
-    sim.phi_de.fill(0.0);
-    sim.phi_hz.fill(0.0);
+    sim.fields.de.fill(0.0);
+    sim.fields.hz.fill(0.0);
     let (east, west) = (sim.torus.index(1, 0), sim.torus.index(-1, 0));
-    sim.phi_de[east] = 0.9;
-    sim.phi_hz[east] = 0.4;
-    sim.phi_de[west] = 0.75;
+    sim.fields.de[east] = 0.9;
+    sim.fields.hz[east] = 0.4;
+    sim.fields.de[west] = 0.75;
     sim.greedy_turn(0);
-    assert_eq!(sim.carrier_patch[0] as usize, west);
+    assert_eq!(sim.fleet.carrier_patch[0] as usize, west);
 }
 
 #[test]
 fn blocked_neighbours_are_never_candidates() {
     let mut sim = quiet(1);
     place(&mut sim, 0, 0.0, 0.0, 0.0);
-    sim.phi_de.fill(0.0);
-    sim.phi_hz.fill(0.0);
+    sim.fields.de.fill(0.0);
+    sim.fields.hz.fill(0.0);
     let north = sim.torus.index(0, 1);
-    sim.phi_de[north] = 5.0;
+    sim.fields.de[north] = 5.0;
     set_blocked(&mut sim, 0, 1);
     let south = sim.torus.index(0, -1);
-    sim.phi_de[south] = 0.1;
+    sim.fields.de[south] = 0.1;
     sim.greedy_turn(0);
-    assert_eq!(sim.carrier_patch[0] as usize, south);
+    assert_eq!(sim.fleet.carrier_patch[0] as usize, south);
 }
 
 #[test]
@@ -194,7 +219,7 @@ fn separation_sidesteps_by_the_sidestep_angle() {
     place(&mut sim, 1, 0.5, 0.5, 0.0); // distance 0.707 <= 0.8
     assert!(sim.crowded(0));
     sim.greedy_turn(0);
-    let c = sim.carriers[0];
+    let c = sim.fleet.carriers[0];
     let h = c.heading();
     assert!(close(h, 120.0) || close(h, 60.0), "turned +-30 from 90: {h}");
     assert!(close(c.x, h.to_radians().sin()) && close(c.y, h.to_radians().cos()), "advanced one unit: {c:?}");
@@ -221,7 +246,7 @@ fn sidestep_into_a_blocked_patch_only_turns() {
     set_blocked(&mut sim, 1, 1);
     set_blocked(&mut sim, -1, 1);
     sim.greedy_turn(0);
-    let c = sim.carriers[0];
+    let c = sim.fleet.carriers[0];
     assert_eq!((c.x, c.y, c.energy), (0.0, 0.0, 0));
     assert!(close(c.heading(), 30.0) || close(c.heading(), 330.0));
 }
@@ -236,7 +261,7 @@ fn boxed_in_carrier_wanders_with_wander_prob_or_stays() {
             set_blocked(&mut sim, dx, dy);
         }
         sim.greedy_turn(0);
-        let c = sim.carriers[0];
+        let c = sim.fleet.carriers[0];
         let h = c.heading();
         if expect_turn {
             assert!([270.0, 315.0, 45.0, 90.0].iter().any(|&t| close(h, t)), "wander turn: {h}");
@@ -260,20 +285,24 @@ fn service_by_several_carriers_and_one_carrier_for_two_demands() {
     place(&mut sim, 2, 0.0, -2.01, 0.0); // just outside
     sim.ticks = 5;
     sim.service();
-    assert!(close(sim.demands[a].remaining, 58.0));
-    assert!(close(sim.demands[b].remaining, 59.0));
-    assert_eq!((sim.demands[a].t_first, sim.demands[a].beacon), (5, true));
-    assert!(close(sim.credit.work[0], 2.0) && close(sim.credit.work[1], 1.0) && sim.credit.work[2] == 0.0);
+    assert!(close(sim.demands.active[a].remaining, 58.0));
+    assert!(close(sim.demands.active[b].remaining, 59.0));
+    assert_eq!((sim.demands.active[a].t_first, sim.demands.active[a].beacon), (5, true));
+    assert!(
+        close(sim.metrics.credit.work[0], 2.0)
+            && close(sim.metrics.credit.work[1], 1.0)
+            && sim.metrics.credit.work[2] == 0.0
+    );
     // Completion: remaining reaches zero; TTFR and TiS from t_create = 0.
-    sim.demands[a].remaining = 2.0;
+    sim.demands.active[a].remaining = 2.0;
     sim.ticks = 9;
     sim.service();
-    assert_eq!(sim.served, 1);
+    assert_eq!(sim.metrics.served, 1);
     let rec = &sim.events().unwrap()[0];
     assert_eq!((rec.ttfr, rec.latency, rec.missed, rec.t_done), (5, 9, false, 9));
-    assert!(close(sim.credit.completions[0], 0.5) && close(sim.credit.completions[1], 0.5));
-    assert!(!sim.has_demand[sim.torus.index(0, 0)]);
-    assert_eq!(sim.demands.len(), 1);
+    assert!(close(sim.metrics.credit.completions[0], 0.5) && close(sim.metrics.credit.completions[1], 0.5));
+    assert!(!sim.demands.has_demand[sim.torus.index(0, 0)]);
+    assert_eq!(sim.demands.active.len(), 1);
 }
 
 #[test]
@@ -283,10 +312,10 @@ fn demands_older_than_the_cutoff_are_missed() {
     add_demand(&mut sim, 0, 0, 60);
     sim.ticks = 700;
     sim.service();
-    assert_eq!(sim.missed, 0, "age 700 is not yet over the cutoff");
+    assert_eq!(sim.metrics.missed, 0, "age 700 is not yet over the cutoff");
     sim.ticks = 701;
     sim.service();
-    assert_eq!((sim.missed, sim.demands.len()), (1, 0));
+    assert_eq!((sim.metrics.missed, sim.demands.active.len()), (1, 0));
     let rec = &sim.events().unwrap()[0];
     assert_eq!((rec.ttfr, rec.latency, rec.missed), (-1, 701, true));
     let s = sim.summary();
@@ -337,27 +366,27 @@ fn hazard_events_revert_toward_the_target() {
     let over: toml::Table = "hazard = 0.2\np_hazard_change = 0.0".parse().unwrap();
     let mut sim = Simulation::new(Config::from_table(over).unwrap(), 5, false).unwrap();
     let n = sim.torus.num_patches() as f64;
-    assert_eq!(sim.n_blocked as f64, (n * 0.12 + 0.5).floor(), "setup blocks round(0.6 f* N)");
-    let mut last_gap = 0.2 - sim.n_blocked as f64 / n;
-    let initially = sim.blocked.clone();
+    assert_eq!(sim.hazards.n_blocked as f64, (n * 0.12 + 0.5).floor(), "setup blocks round(0.6 f* N)");
+    let mut last_gap = 0.2 - sim.hazards.n_blocked as f64 / n;
+    let initially = sim.hazards.blocked.clone();
     for _ in 0..200 {
-        let before = sim.n_blocked as f64;
+        let before = sim.hazards.n_blocked as f64;
         let gap = 0.2 - before / n;
         sim.hazard_event();
         let flips = ((gap.abs() * 0.05 * n + 0.5).floor()).max(1.0);
         let expect = if gap > 0.0 { before + flips } else { before - flips };
-        assert_eq!(sim.n_blocked as f64, expect);
-        assert_eq!(sim.blocked.iter().filter(|&&b| b).count(), sim.n_blocked);
-        last_gap = 0.2 - sim.n_blocked as f64 / n;
+        assert_eq!(sim.hazards.n_blocked as f64, expect);
+        assert_eq!(sim.hazards.blocked.iter().filter(|&&b| b).count(), sim.hazards.n_blocked);
+        last_gap = 0.2 - sim.hazards.n_blocked as f64 / n;
     }
     assert!(last_gap.abs() <= 1.0 / n + 1e-12, "oscillates within one patch of the target: {last_gap}");
     // Patches the events blocked carry hz_source; those they unblocked are cleared.
-    for (p, (&now, &before)) in sim.blocked.iter().zip(&initially).enumerate() {
+    for (p, (&now, &before)) in sim.hazards.blocked.iter().zip(&initially).enumerate() {
         if now && !before {
-            assert_eq!(sim.phi_hz[p], 12.0);
+            assert_eq!(sim.fields.hz[p], 12.0);
         }
         if before && !now {
-            assert_eq!(sim.phi_hz[p], 0.0);
+            assert_eq!(sim.fields.hz[p], 0.0);
         }
     }
 }
@@ -382,7 +411,7 @@ fn setup_places_carriers_on_free_patches_one_unit_apart() {
         let sim = Simulation::new(Config::from_table(over).unwrap(), 9, false).unwrap();
         let cs = sim.carriers();
         for (i, a) in cs.iter().enumerate() {
-            assert!(!sim.blocked[sim.torus.patch_of(a.x, a.y)]);
+            assert!(!sim.hazards.blocked[sim.torus.patch_of(a.x, a.y)]);
             for b in &cs[i + 1..] {
                 assert!(sim.torus.distance(a.x, a.y, b.x, b.y) > 1.0);
             }
@@ -399,7 +428,9 @@ fn origin_placement_keeps_all_but_the_last_carrier_away_from_the_origin() {
         let over: toml::Table =
             format!("num_carriers = 100\nhazard = 0.0\ncarriers_start_at_origin = {origin}").parse().unwrap();
         let sim = Simulation::new(Config::from_table(over).unwrap(), seed, false).unwrap();
-        (0..100).filter(|&i| sim.torus.distance(sim.carriers[i].x, sim.carriers[i].y, 0.0, 0.0) <= 1.0).collect()
+        (0..100)
+            .filter(|&i| sim.torus.distance(sim.fleet.carriers[i].x, sim.fleet.carriers[i].y, 0.0, 0.0) <= 1.0)
+            .collect()
     };
     let mut plain_hits = 0;
     for seed in 0..40 {
@@ -420,15 +451,8 @@ fn lone(heading: f64) -> Simulation {
 #[test]
 fn action_indices_are_the_documented_table() {
     // The env's Discrete(7): 0 stay, 1-4 north/east/south/west, 5 sidestep, 6 wander.
-    let table = [
-        Action::Stay,
-        Action::North,
-        Action::East,
-        Action::South,
-        Action::West,
-        Action::Sidestep,
-        Action::Wander,
-    ];
+    let table =
+        [Action::Stay, Action::North, Action::East, Action::South, Action::West, Action::Sidestep, Action::Wander];
     for (k, a) in table.iter().enumerate() {
         assert_eq!(Action::from_index(k as i64), Some(*a), "action {k}");
     }
@@ -445,9 +469,9 @@ fn each_action_moves_as_specified() {
     ] {
         let mut sim = lone(45.0);
         sim.action_turn(0, action);
-        let c = sim.carriers[0];
+        let c = sim.fleet.carriers[0];
         assert!(close(c.x, to.0) && close(c.y, to.1), "{action:?}: {c:?}");
-        let heading = (to.0 as f64).atan2(to.1).to_degrees().rem_euclid(360.0);
+        let heading = to.0.atan2(to.1).to_degrees().rem_euclid(360.0);
         assert!(close(c.heading(), heading), "{action:?} faces its neighbour: {}", c.heading());
         assert_eq!(c.energy, 1, "{action:?}");
         assert_eq!(sim.carrier_patch(0), sim.torus.index(to.0 as i32, to.1 as i32), "index follows the carrier");
@@ -455,31 +479,31 @@ fn each_action_moves_as_specified() {
     // Stay: nothing changes but the coverage count.
     let mut sim = lone(45.0);
     sim.action_turn(0, Action::Stay);
-    assert_eq!(sim.carriers[0], lone(45.0).carriers[0]);
-    assert_eq!(sim.coverage.iter().sum::<u64>(), 1);
+    assert_eq!(sim.fleet.carriers[0], lone(45.0).fleet.carriers[0]);
+    assert_eq!(sim.metrics.coverage.counts.iter().sum::<u64>(), 1);
     // Into a blocked neighbour: the heading turns, the carrier stays, no energy is spent.
     let mut sim = lone(0.0);
     set_blocked(&mut sim, 1, 0);
     sim.action_turn(0, Action::East);
-    let c = sim.carriers[0];
+    let c = sim.fleet.carriers[0];
     assert!(close(c.x, 0.0) && close(c.y, 0.0) && close(c.heading(), 90.0) && c.energy == 0, "{c:?}");
     // Sidestep turns by +-sidestep_deg and advances; wander by one of -90, -45, 45, 90.
     let (mut seen_side, mut seen_wander) = (std::collections::BTreeSet::new(), std::collections::BTreeSet::new());
     for k in 0..200 {
         let mut sim = lone(0.0);
-        sim.rng = SimRng::seed_from_u64(k);
+        sim.rng = crate::rng::dynamics(k);
         sim.action_turn(0, Action::Sidestep);
-        let c = sim.carriers[0];
+        let c = sim.fleet.carriers[0];
         let h = c.heading().round() as i64;
         assert!(h == 30 || h == 330, "sidestep heading {h}");
         assert!(close(c.x, (h as f64).to_radians().sin()) && close(c.y, (h as f64).to_radians().cos()));
         seen_side.insert(h);
         let mut sim = lone(0.0);
-        sim.rng = SimRng::seed_from_u64(k);
+        sim.rng = crate::rng::dynamics(k);
         sim.action_turn(0, Action::Wander);
-        let h = sim.carriers[0].heading().round() as i64;
+        let h = sim.fleet.carriers[0].heading().round() as i64;
         assert!([270, 315, 45, 90].contains(&h), "wander heading {h}");
-        assert_eq!(sim.carriers[0].energy, 1);
+        assert_eq!(sim.fleet.carriers[0].energy, 1);
         seen_wander.insert(h);
     }
     assert_eq!(seen_side.len(), 2, "both sidestep directions occur");
@@ -492,8 +516,8 @@ fn required_time_is_60_plus_uniform_0_to_59() {
     let mut seen = std::collections::BTreeSet::new();
     for _ in 0..3000 {
         sim.create_demand();
-        let d = sim.demands.pop().unwrap();
-        sim.has_demand[d.patch as usize] = false;
+        let d = sim.demands.active.pop().unwrap();
+        sim.demands.has_demand[d.patch as usize] = false;
         assert_eq!(d.remaining, d.required_time as f64);
         seen.insert(d.required_time);
     }
@@ -510,19 +534,19 @@ fn new_demands_go_to_free_patches_only() {
     let free: Vec<usize> = vec![5, 500, 1000];
     for p in 0..n {
         if !free.contains(&p) {
-            sim.blocked[p] = true;
+            sim.hazards.blocked[p] = true;
         }
     }
     let (fx, fy) = sim.torus.coords(free[0]);
     add_demand(&mut sim, fx, fy, 60);
     sim.create_demand();
     sim.create_demand();
-    let mut patches: Vec<usize> = sim.demands.iter().map(|d| d.patch as usize).collect();
+    let mut patches: Vec<usize> = sim.demands.active.iter().map(|d| d.patch as usize).collect();
     patches.sort();
     assert_eq!(patches, free);
     sim.create_demand();
-    assert_eq!(sim.demands.len(), 3, "no free patch: nothing happens");
-    assert_eq!(sim.spawned, 3);
+    assert_eq!(sim.demands.active.len(), 3, "no free patch: nothing happens");
+    assert_eq!(sim.metrics.spawned, 3);
 }
 
 #[test]
@@ -535,13 +559,13 @@ fn arrivals_stop_at_max_active_des() {
     // No service (rate 0), no misses yet: every tick with fewer than 3 active demands adds one.
     for t in 1..=20u32 {
         sim.step();
-        assert_eq!((sim.spawned, sim.demands.len() as u32), (t.min(3), t.min(3)), "tick {t}");
+        assert_eq!((sim.metrics.spawned, sim.demands.active.len() as u32), (t.min(3), t.min(3)), "tick {t}");
     }
     // One demand ends: the next tick adds one again.
     sim.end_demand(0, true);
-    sim.demands.retain(|d| d.t_create != u32::MAX);
+    sim.demands.active.retain(|d| d.t_create != u32::MAX);
     sim.step();
-    assert_eq!((sim.spawned, sim.demands.len()), (4, 3));
+    assert_eq!((sim.metrics.spawned, sim.demands.active.len()), (4, 3));
 }
 
 #[test]
@@ -550,10 +574,10 @@ fn carriers_move_in_a_fresh_random_order_every_tick() {
     let mut orders = std::collections::BTreeSet::new();
     for _ in 0..10 {
         sim.step();
-        let mut sorted = sim.order.clone();
+        let mut sorted = sim.fleet.order.clone();
         sorted.sort();
         assert_eq!(sorted, (0..20).collect::<Vec<u32>>(), "a permutation of the carriers");
-        orders.insert(sim.order.clone());
+        orders.insert(sim.fleet.order.clone());
     }
     assert_eq!(orders.len(), 10, "a new order each tick");
 }
@@ -562,7 +586,7 @@ fn carriers_move_in_a_fresh_random_order_every_tick() {
 fn coverage_bins_follow_spec_9() {
     // 33 wide: bin width 33/16 = 2.0625; pxcor -16 -> bin 0, -14 -> 0, -13 -> 1, 16 -> 15.
     let sim = quiet(1);
-    let bin = |px: i32, py: i32| sim.coverage_bin[sim.torus.index(px, py)] as usize;
+    let bin = |px: i32, py: i32| sim.metrics.coverage.bin_of_patch[sim.torus.index(px, py)] as usize;
     for (px, ix) in [(-16, 0), (-14, 0), (-13, 1), (0, 7), (14, 14), (15, 15), (16, 15)] {
         let expected = ((px + 16) as f64 / (33.0 / 16.0)).floor() as usize;
         assert_eq!(expected, ix, "the table above is SPEC 9's formula");
@@ -577,13 +601,16 @@ fn field_var_is_the_sample_variance_of_phi_de() {
     add_demand(&mut sim, 0, 0, 60);
     sim.update_urgency();
     sim.update_fields();
-    let n = sim.phi_de.len() as f64;
-    let mean = sim.phi_de.iter().sum::<f64>() / n;
-    let var = sim.phi_de.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    let before = sim.tally.clone();
+    let n = sim.fields.de.len() as f64;
+    let mean = sim.fields.de.iter().sum::<f64>() / n;
+    let var = sim.fields.de.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let before = sim.metrics.tally.clone();
     sim.sample_statistics();
-    assert!(close(sim.tally.field_mean_sum - before.field_mean_sum, mean));
-    assert!((sim.tally.field_var_sum - before.field_var_sum - var).abs() < 1e-12 * var.max(1.0), "n - 1, not n");
+    assert!(close(sim.metrics.tally.field_mean_sum - before.field_mean_sum, mean));
+    assert!(
+        (sim.metrics.tally.field_var_sum - before.field_var_sum - var).abs() < 1e-12 * var.max(1.0),
+        "n - 1, not n"
+    );
 }
 
 #[test]

@@ -1,0 +1,200 @@
+//! Demands (SPEC 5 and 8): the active ones, arrivals, urgency, and service.
+
+use crate::config::Config;
+use crate::fleet::Fleet;
+use crate::metrics::Metrics;
+use crate::rng::SimRng;
+use crate::torus::Torus;
+use rand::seq::SliceRandom;
+use rand::RngExt;
+
+/// An active demand (SPEC 5.1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Demand {
+    pub id: u32,
+    pub patch: u32,
+    pub pxcor: i32,
+    pub pycor: i32,
+    pub t_create: u32,
+    /// Tick of first contact, or -1.
+    pub t_first: i64,
+    pub required_time: u32,
+    pub remaining: f64,
+    pub urgency: f64,
+    pub beacon: bool,
+}
+
+/// The active demands, which patches hold one, and the service phase's scratch.
+#[derive(Debug, Clone)]
+pub struct Demands {
+    pub(crate) active: Vec<Demand>,
+    pub(crate) has_demand: Vec<bool>,
+    next_id: u32,
+    order: Vec<u32>,
+    nearby: Vec<u32>,
+}
+
+impl Demands {
+    pub fn new(num_patches: usize) -> Demands {
+        Demands {
+            active: Vec::new(),
+            has_demand: vec![false; num_patches],
+            next_id: 0,
+            order: Vec::new(),
+            nearby: Vec::new(),
+        }
+    }
+
+    /// Create one demand (SPEC 5.1) at a uniform random patch that is not blocked and
+    /// holds no demand; if none exists, nothing happens.
+    pub(crate) fn create(
+        &mut self,
+        cfg: &Config,
+        torus: &Torus,
+        blocked: &[bool],
+        ticks: u32,
+        rng: &mut SimRng,
+        metrics: &mut Metrics,
+    ) {
+        let n = torus.num_patches();
+        let free = |s: &Self, i: usize| !blocked[i] && !s.has_demand[i];
+        // Rejection sampling is uniform over the free patches; after a few misses fall
+        // back to listing them (also uniform), which also detects "none exists".
+        let mut patch = None;
+        for _ in 0..16 {
+            let i = rng.random_range(0..n);
+            if free(self, i) {
+                patch = Some(i);
+                break;
+            }
+        }
+        if patch.is_none() {
+            let candidates: Vec<usize> = (0..n).filter(|&i| free(self, i)).collect();
+            if candidates.is_empty() {
+                return;
+            }
+            patch = Some(candidates[rng.random_range(0..candidates.len())]);
+        }
+        let patch = patch.expect("a free patch was chosen");
+        let required_time = cfg.required_time_base + rng.random_range(0..cfg.required_time_spread);
+        self.push(torus, patch, required_time, ticks, metrics);
+    }
+
+    /// Add a demand at `patch` now (SPEC 5.1 after the patch and work are drawn).
+    pub(crate) fn push(
+        &mut self,
+        torus: &Torus,
+        patch: usize,
+        required_time: u32,
+        ticks: u32,
+        metrics: &mut Metrics,
+    ) -> usize {
+        let (pxcor, pycor) = torus.coords(patch);
+        self.active.push(Demand {
+            id: self.next_id,
+            patch: patch as u32,
+            pxcor,
+            pycor,
+            t_create: ticks,
+            t_first: -1,
+            required_time,
+            remaining: required_time as f64,
+            urgency: 0.0,
+            beacon: false,
+        });
+        self.has_demand[patch] = true;
+        self.next_id += 1;
+        metrics.spawned += 1;
+        self.active.len() - 1
+    }
+
+    /// SPEC 5.2: every active demand's urgency grows by u_growth, up to u_max.
+    pub(crate) fn update_urgency(&mut self, cfg: &Config) {
+        for d in &mut self.active {
+            d.urgency = (d.urgency + cfg.u_growth).min(cfg.u_max);
+        }
+    }
+
+    /// Service (SPEC 8), demands in a fresh random order: carriers within service_radius
+    /// work on each; first contact turns the beacon on; done or too old, a demand ends.
+    pub(crate) fn service(
+        &mut self,
+        cfg: &Config,
+        torus: &Torus,
+        ticks: u32,
+        rng: &mut SimRng,
+        fleet: &Fleet,
+        metrics: &mut Metrics,
+    ) {
+        let mut order = std::mem::take(&mut self.order);
+        order.clear();
+        order.extend(0..self.active.len() as u32);
+        order.shuffle(rng);
+        let mut nearby = std::mem::take(&mut self.nearby);
+        let mut any_ended = false;
+        for &k in &order {
+            let d = &self.active[k as usize];
+            let (dx, dy) = (d.pxcor as f64, d.pycor as f64);
+            nearby.clear();
+            fleet.visit_within(torus, dx, dy, cfg.service_radius, |j| {
+                nearby.push(j);
+                false
+            });
+            let d = &mut self.active[k as usize];
+            if d.t_first < 0 && !nearby.is_empty() {
+                d.t_first = ticks as i64;
+                d.beacon = true;
+            }
+            let before = d.remaining;
+            d.remaining = (d.remaining - nearby.len() as f64 * cfg.service_rate).max(0.0);
+            if !nearby.is_empty() {
+                let share = (before - d.remaining) / nearby.len() as f64;
+                for &j in &nearby {
+                    metrics.credit.work[j as usize] += share;
+                }
+            }
+            let outcome = if d.remaining == 0.0 {
+                Some(false)
+            } else if ticks as i64 - d.t_create as i64 > cfg.miss_cutoff as i64 {
+                Some(true)
+            } else {
+                None
+            };
+            if let Some(missed) = outcome {
+                if !missed {
+                    let share = 1.0 / nearby.len() as f64;
+                    for &j in &nearby {
+                        metrics.credit.completions[j as usize] += share;
+                    }
+                }
+                self.end(k as usize, ticks, missed, metrics);
+                any_ended = true;
+            }
+        }
+        self.nearby = nearby;
+        self.order = order;
+        if any_ended {
+            self.remove_ended();
+        }
+    }
+
+    /// Record demand `k` as served or missed at `ticks`; it is removed by
+    /// [`Demands::remove_ended`] (marked here with t_create = u32::MAX, so that the indices
+    /// of the demands still to be served this tick do not move).
+    pub(crate) fn end(&mut self, k: usize, ticks: u32, missed: bool, metrics: &mut Metrics) {
+        let d = &mut self.active[k];
+        metrics.record_end(d, ticks, missed);
+        self.has_demand[d.patch as usize] = false;
+        d.t_create = u32::MAX;
+    }
+
+    pub(crate) fn remove_ended(&mut self) {
+        self.active.retain(|d| d.t_create != u32::MAX);
+    }
+
+    /// Number of demands within service_radius of (x, y).
+    pub fn within(&self, cfg: &Config, torus: &Torus, x: f64, y: f64) -> usize {
+        let r = cfg.service_radius;
+        self.active.iter().filter(|d| torus.distance(x, y, d.pxcor as f64, d.pycor as f64) <= r).count()
+    }
+}

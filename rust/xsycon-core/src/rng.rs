@@ -1,0 +1,29 @@
+//! Random streams. The dynamics of a run draw from one stream, `Pcg64::seed_from_u64(seed)`,
+//! exactly as the reference model's one generator; anything that must not change the
+//! dynamics (sensor noise today, every scenario rule later) draws from a stream of its
+//! own, derived from the same seed and a fixed stream id, so that switching it on or off
+//! leaves the arrivals, hazard flips and moves of the run unchanged (paired comparisons).
+
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+
+/// The PRNG of every run: PCG XSL RR 128/64 (`rand_pcg::Pcg64`).
+pub type SimRng = Pcg64;
+
+/// The ids of the streams beside the dynamics. Each is XORed into the seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Stream {
+    /// The environment's sensor noise (`observation.field_noise`).
+    SensorNoise = 0x5EED_0F5E_4503_0B5E,
+}
+
+/// The dynamics stream of run `seed`.
+pub fn dynamics(seed: u64) -> SimRng {
+    SimRng::seed_from_u64(seed)
+}
+
+/// Stream `stream` of run `seed`.
+pub fn stream(seed: u64, stream: Stream) -> SimRng {
+    SimRng::seed_from_u64(seed ^ stream as u64)
+}
