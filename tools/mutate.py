@@ -23,11 +23,11 @@ CORE = ROOT / "rust" / "xsycon-core" / "src"
 MUTATIONS = [
     (
         "service radius < instead of <=",
-        "sim.rs",
-        "self.torus.distance_sq(x, y, c.x, c.y) <= r2 && f(j)",
-        "self.torus.distance_sq(x, y, c.x, c.y) < r2 && f(j)",
+        "fleet.rs",
+        "torus.distance_sq(x, y, c.x, c.y) <= r2 && f(j)",
+        "torus.distance_sq(x, y, c.x, c.y) < r2 && f(j)",
     ),
-    ("beacon never set", "sim.rs", "d.beacon = true;", "d.beacon = false;"),
+    ("beacon never set", "demands.rs", "d.beacon = true;", "d.beacon = false;"),
     (
         "one diffusion neighbour row dropped (moore8)",
         "fields.rs",
@@ -40,24 +40,24 @@ MUTATIONS = [
         "            - miss_share\n",
         "            + miss_share\n",
     ),
-    ("action East moves west", "sim.rs", "2 => Action::East,", "2 => Action::West,"),
+    ("action East moves west", "fleet.rs", "2 => Action::East,", "2 => Action::West,"),
     (
         "hazard penalty sign flipped",
-        "sim.rs",
-        "self.phi_de[q] - kappa * self.phi_hz[q]",
-        "self.phi_de[q] + kappa * self.phi_hz[q]",
+        "fleet.rs",
+        "cx.phi_de[q] - kappa * cx.phi_hz[q]",
+        "cx.phi_de[q] + kappa * cx.phi_hz[q]",
     ),
     (
         "urgency not clamped",
-        "sim.rs",
-        "d.urgency = (d.urgency + self.cfg.u_growth).min(self.cfg.u_max);",
-        "d.urgency = d.urgency + self.cfg.u_growth;",
+        "demands.rs",
+        "d.urgency = (d.urgency + cfg.u_growth).min(cfg.u_max);",
+        "d.urgency += cfg.u_growth;",
     ),
     (
         "miss cutoff off by one",
-        "sim.rs",
-        "ticks as i64 - d.t_create as i64 > self.cfg.miss_cutoff as i64",
-        "ticks as i64 - d.t_create as i64 >= self.cfg.miss_cutoff as i64",
+        "demands.rs",
+        "ticks as i64 - d.t_create as i64 > cfg.miss_cutoff as i64",
+        "ticks as i64 - d.t_create as i64 >= cfg.miss_cutoff as i64",
     ),
 ]
 
