@@ -40,31 +40,47 @@ def policy_label(policy: str) -> str:
 
 
 def run_episodes(
-    config: Any, policy: str, episodes: int, seed: int, threads: int = 2, progress: bool = True, label: str = ""
+    config: Any,
+    policy: str,
+    episodes: int,
+    seed: int,
+    threads: int = 2,
+    progress: bool = True,
+    label: str = "",
+    turns: str | None = None,
 ) -> list[dict[str, Any]]:
     """One episode per world: world ``i`` is the episode seeded ``seed + i`` (the same
-    episodes for every policy). Returns each episode's SPEC metrics."""
+    episodes for every policy). ``turns`` overrides the config's ``env.turns``: with
+    ``"sequential"`` the policy is called once per carrier turn on the batch of worlds,
+    each carrier seeing the moves before it (the paper's turn order). Returns each
+    episode's SPEC metrics."""
     from tqdm.auto import tqdm
 
     from baselines import make_policy
     from xsycon_env.vector import VecEnv
+    from xsycon_env.xsycon_v0 import with_turns
 
+    config = with_turns(config, turns)
     pol = make_policy(policy, config, seed=seed)
     observation = getattr(pol, "observation", None)
     if observation is not None:
         config = config.replace(observation=observation)  # the learned model's own inputs
     venv = VecEnv(config, num_worlds=episodes, seed=seed, threads=threads)
-    obs = venv.reset()
+    sequential = config.env["turns"] == "sequential"
+    obs = venv.reset_turns() if sequential else venv.reset()
     metrics: list[dict[str, Any] | None] = [None] * episodes
     with tqdm(
         total=int(config.max_ticks), unit="tick", desc=label or policy, disable=not progress, mininterval=0.5
     ) as bar:
         while any(m is None for m in metrics):
-            obs, _, _, _, infos = venv.step(pol(obs))
+            if sequential:
+                obs, _, _, _, infos, tick_done = venv.step_turn(pol(obs))
+            else:
+                (obs, _, _, _, infos), tick_done = venv.step(pol(obs)), True
             for e in infos:
                 if metrics[e["world"]] is None:
                     metrics[e["world"]] = e["metrics"]
-            bar.update(1)
+            bar.update(int(tick_done))
     return [dict(m, episode=i, seed=seed + i) for i, m in enumerate(metrics) if m is not None]
 
 
@@ -131,6 +147,7 @@ def evaluate(
     overrides: dict[str, Any] | None = None,
     out: str | Path | None = "eval",
     progress: bool = True,
+    turns: str | None = None,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Run every policy on every config over the same seeded episodes; write
     ``{out}.csv`` (one row per episode) and ``{out}.md`` (the summary table)."""
@@ -143,7 +160,7 @@ def evaluate(
         name = Path(path).stem
         for pol in policies:
             short = policy_label(pol)
-            for r in run_episodes(cfg, pol, episodes, seed, progress=progress, label=f"{name}: {short}"):
+            for r in run_episodes(cfg, pol, episodes, seed, progress=progress, label=f"{name}: {short}", turns=turns):
                 rows.append({"config": name, "policy": short, **r})
     summary = summarise(rows)
     if out is not None:
@@ -161,7 +178,13 @@ def evaluate_cli(args: Any) -> int:
     from xsycon_env.cli import parse_set
 
     _, summary = evaluate(
-        args.configs, args.policy, episodes=args.episodes, seed=args.seed, overrides=parse_set(args.set), out=args.out
+        args.configs,
+        args.policy,
+        episodes=args.episodes,
+        seed=args.seed,
+        overrides=parse_set(args.set),
+        out=args.out,
+        turns=args.turns,
     )
     print(markdown(summary))
     print(f"wrote {Path(args.out).with_suffix('.csv')} and {Path(args.out).with_suffix('.md')}")

@@ -134,6 +134,15 @@ def test_train_then_eval_the_model(tmp_path):
     assert "mean_latency (ticks)" in md and "miss_rate" in md and "Random can miss" in md
 
 
+def test_eval_in_the_papers_turn_order(tmp_path):
+    env = tmp_path / "env.toml"
+    env.write_text("max_ticks = 60\nnum_carriers = 5\n")
+    cli(
+        "eval", str(env), "--policy", "greedy", "--turns", "sequential", "--episodes", "2", "--out", str(tmp_path / "e")
+    )
+    assert len(rows(tmp_path / "e.csv")) == 2
+
+
 def test_bench_prints_rates():
     r = cli("bench", "env")
     assert "agent-steps/s" in r.stdout and "dict API" in r.stdout

@@ -56,8 +56,20 @@ def test_short_ppo_training_beats_random(tmp_path):
 def test_greedy_through_the_env_matches_the_builtin_controller_at_kappa_1_2():
     from baselines.parity import parity
 
-    rows = parity(seeds=30, seed=1, kappas=(1.2,))
+    rows = parity(seeds=30, seed=1, kappas=(1.2,), turns=("simultaneous",))
     # 6 metrics at |t| < 3: each passes by chance with p > 0.99 if the two are the same
     # process; docs/fidelity.md measured no difference at kappa 1.2.
+    bad = [r for r in rows if not np.isfinite(r["t"]) or abs(r["t"]) >= 3]
+    assert not bad, bad
+
+
+def test_greedy_in_the_papers_turn_order_is_the_published_controller_at_every_kappa():
+    from baselines.parity import KAPPAS, parity
+
+    rows = parity(seeds=30, seed=1, kappas=KAPPAS, turns=("sequential",))
+    # 4 kappas x 6 metrics at |t| < 3 (30 + 30 runs each): for one process the chance
+    # that any of the 24 exceeds 3 is about 24 x 0.005 = 0.1 at worst (the metrics are
+    # correlated, so less); a real difference such as the simultaneous mode's at kappa
+    # 0.5 (t = -3.8 on time in system) fails it.
     bad = [r for r in rows if not np.isfinite(r["t"]) or abs(r["t"]) >= 3]
     assert not bad, bad

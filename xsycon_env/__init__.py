@@ -126,9 +126,7 @@ def run_sweep(
     elif progress is False:
         callback = None
     try:
-        return _run_sweep(
-            Path(path), Path(out), jobs=jobs, resume=resume, force=force, seeds=seeds, progress=callback
-        )
+        return _run_sweep(Path(path), Path(out), jobs=jobs, resume=resume, force=force, seeds=seeds, progress=callback)
     finally:
         if bar is not None:
             bar.close()

@@ -90,6 +90,29 @@ def vec_env_rate(num_worlds: int, num_carriers: int = 25, threads: int = 0) -> f
     return best_rate(step)
 
 
+def vec_env_turn_rate(num_worlds: int, num_carriers: int = 25) -> float:
+    """Agent-steps/s of the VecEnv in the sequential mode: one call per carrier turn on
+    the batch of worlds (random actions), counted as agent-steps like the simultaneous mode."""
+    import numpy as np
+
+    import xsycon_env as xs
+
+    cfg = xs.load_config(num_carriers=num_carriers, de_quota=0, max_ticks=10**9, env={"turns": "sequential"})
+    venv = xs.VecEnv(cfg, num_worlds=num_worlds, seed=0)
+    venv.reset_turns()
+    rng = np.random.default_rng(0)
+    actions = [rng.integers(0, 7, num_worlds) for _ in range(64)]
+    k = [0]
+
+    def step() -> int:
+        for _ in range(num_carriers):
+            venv.step_turn(actions[k[0] % 64])
+            k[0] += 1
+        return num_worlds * num_carriers
+
+    return best_rate(step, seconds=1.0, trials=3)
+
+
 def main(which: list[str] | None = None) -> None:
     which = which or ["env", "vec"]
     if "env" in which:
@@ -107,6 +130,10 @@ def main(which: list[str] | None = None) -> None:
             r = vec_env_rate(n)
             base = base or r
             print(f"  N = {n:3d}  {r:>12,.0f}   ({r / base:.1f}x of N = 1)")
+        print("VecEnv, sequential turns (one call per carrier turn), C = 25, random actions (agent-steps/s)")
+        for n in (1, 16, 64, 256):
+            t = vec_env_turn_rate(n)
+            print(f"  N = {n:3d}  {t:>12,.0f}")
 
 
 if __name__ == "__main__":

@@ -408,6 +408,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--seed", type=seed, default=1000, help="seed of the first episode; episode i uses seed + i")
     sp.add_argument("--out", default="eval", help="output prefix for .csv and .md (default: eval)")
     sp.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one key in every config")
+    sp.add_argument(
+        "--turns",
+        choices=["simultaneous", "sequential"],
+        help="carriers decide from one snapshot per tick (simultaneous) or one at a time in the tick's random "
+        "order, seeing the moves before them (sequential: the paper's controller); default: the config's env.turns",
+    )
     sp.set_defaults(func=cmd_eval)
 
     sp = sub.add_parser("bench", help="throughput of the ParallelEnv and the VecEnv (prints numbers)")

@@ -88,6 +88,57 @@ class VecEnv:
         ended = self._worlds.step(
             self._actions(actions), self.observations, self.rewards, self.terminated, self.truncated
         )
+        return self.observations, self.rewards, self.terminated, self.truncated, self._infos(ended)
+
+    # ---- sequential turns (env.turns = "sequential") -------------------------------
+
+    def reset_turns(self, seed: int | None = None) -> np.ndarray:
+        """Sequential mode: reset every world (seeds as :meth:`reset`) and return the
+        first turn's observations, one row per world: the observation of the carrier
+        whose turn it is in that world (``self.acting``, shape (num_worlds,))."""
+        if seed is None and not self._seeded_once:
+            seed = self._seed
+        self._seeded_once = True
+        self._turn_buffers()
+        self._worlds.reset_turns(self.turn_observations, self.acting, seed)
+        return self.turn_observations
+
+    def step_turn(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]], bool]:
+        """Sequential mode: one turn in every world; ``actions`` has one action per world
+        (for its acting carrier). Every world has the same carriers, so all finish their
+        tick at the same turn (``tick_done``); ``rewards``, ``terminated`` and
+        ``truncated`` (one per agent, as in :meth:`step`) are set on that turn and zero /
+        False on the others; ``infos`` lists the worlds whose episode ended (they are
+        reset). Returns the next turn's observations (one row per world), rewards,
+        terminated, truncated, infos, tick_done."""
+        a = np.asarray(actions)
+        if a.dtype.kind not in "iu" or a.shape != (self.num_worlds,):
+            raise ValueError(
+                f"actions: expected {self.num_worlds} integers (one per world, for its acting carrier), "
+                f"got dtype {a.dtype} shape {a.shape}"
+            )
+        bad = np.flatnonzero((a < 0) | (a >= _core.NUM_ACTIONS))
+        if len(bad):
+            w = int(bad[0])
+            raise ValueError(f"world {w} (carrier {self.acting[w]}): action {a[w]} is not {_core.ACTION_EXPECTED}")
+        tick_done, ended = self._worlds.turn_step(
+            np.ascontiguousarray(a, dtype=np.int64),
+            self.turn_observations,
+            self.acting,
+            self.rewards,
+            self.terminated,
+            self.truncated,
+        )
+        return self.turn_observations, self.rewards, self.terminated, self.truncated, self._infos(ended), tick_done
+
+    def _turn_buffers(self) -> None:
+        if not hasattr(self, "turn_observations"):
+            self.turn_observations = np.zeros((self.num_worlds, self.observations.shape[1]), dtype=np.float32)
+            self.acting = np.zeros(self.num_worlds, dtype=np.int64)
+
+    def _infos(self, ended: list[int]) -> list[dict[str, Any]]:
         infos = []
         for w in ended:
             metrics, terminated, truncated = self._worlds.finished(w, self._final)
@@ -100,7 +151,7 @@ class VecEnv:
                     "truncated": truncated,
                 }
             )
-        return self.observations, self.rewards, self.terminated, self.truncated, infos
+        return infos
 
     def world(self, i: int) -> _core.World:
         """A copy of world ``i`` as it is now (for rendering or inspection)."""

@@ -51,6 +51,36 @@ def observation_bounds(config: _core.Config) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
+def state_space(config: _core.Config) -> spaces.Box:
+    """The space of ``state()``: STATE_CHANNELS x world_height x world_width."""
+    shape = (len(_core.STATE_CHANNELS), int(config.world_height), int(config.world_width))
+    high = np.full(shape, np.inf, dtype=np.float32)
+    high[1] = config.hz_source
+    high[2] = high[4] = high[5] = 1.0
+    high[3] = config.num_carriers
+    if config.de_cap > 0:
+        high[0] = config.de_cap
+    return spaces.Box(np.zeros(shape, np.float32), high, dtype=np.float32)
+
+
+def check_action(agent: str, v: Any) -> int:
+    """``v`` as an action of ``agent``, or a TypeError / ValueError naming both."""
+    if isinstance(v, np.ndarray) and v.shape == ():
+        v = v.item()
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+        raise TypeError(f"actions[{agent!r}]: expected {_core.ACTION_EXPECTED}, got {v!r}")
+    if not 0 <= v < _core.NUM_ACTIONS:
+        raise ValueError(f"actions[{agent!r}]: action {v} is not {_core.ACTION_EXPECTED}")
+    return int(v)
+
+
+def with_turns(config: _core.Config, turns: str | None) -> _core.Config:
+    """``config`` with ``env.turns`` set to ``turns`` (None: as it is)."""
+    if turns is None or config.env["turns"] == turns:
+        return config
+    return config.replace(env={"turns": turns})
+
+
 class XSyconParallelEnv(ParallelEnv):
     """Communication-free swarm response: carriers climb diffusing demand and hazard fields.
 
@@ -151,6 +181,11 @@ class XSyconParallelEnv(ParallelEnv):
                 f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}"
             )
         self.config = resolve_config(config, overrides)
+        if self.config.env["turns"] != "simultaneous":
+            raise ValueError(
+                'env.turns: the ParallelEnv decides for every carrier at once (turns = "simultaneous"); '
+                'for the paper\'s turn order use the AEC env: xsycon_env.env(turns="sequential")'
+            )
         self.render_mode = render_mode
         n = int(self.config.num_carriers)
         self.possible_agents = [f"carrier_{i}" for i in range(n)]
@@ -164,15 +199,8 @@ class XSyconParallelEnv(ParallelEnv):
         low, high = observation_bounds(self.config)
         self._observation_space = spaces.Box(low, high, dtype=np.float32)
         self._action_space = spaces.Discrete(_core.NUM_ACTIONS)
-        shape = (len(_core.STATE_CHANNELS), int(self.config.world_height), int(self.config.world_width))
-        state_high = np.full(shape, np.inf, dtype=np.float32)
-        state_high[1] = self.config.hz_source
-        state_high[2] = state_high[4] = state_high[5] = 1.0
-        state_high[3] = self.config.num_carriers
-        if self.config.de_cap > 0:
-            state_high[0] = self.config.de_cap
-        self.state_space = spaces.Box(np.zeros(shape, np.float32), state_high, dtype=np.float32)
-        self._state = np.zeros(shape, dtype=np.float32)
+        self.state_space = state_space(self.config)
+        self._state = np.zeros(self.state_space.shape, dtype=np.float32)
         self._viewer: Any = None
 
     # Spaces: one object each, returned for every agent.
@@ -225,13 +253,7 @@ class XSyconParallelEnv(ParallelEnv):
             )
         out = self._actions
         for a, v in actions.items():
-            if isinstance(v, np.ndarray) and v.shape == ():
-                v = v.item()
-            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
-                raise TypeError(f"actions[{a!r}]: expected {_core.ACTION_EXPECTED}, got {v!r}")
-            if not 0 <= v < _core.NUM_ACTIONS:
-                raise ValueError(f"actions[{a!r}]: action {v} is not {_core.ACTION_EXPECTED}")
-            out[self._index[a]] = v
+            out[self._index[a]] = check_action(a, v)
         return out
 
     def step(self, actions: ActionDict) -> tuple[dict, dict, dict, dict, dict]:
@@ -322,16 +344,27 @@ def parallel_env(
 def raw_env(
     config: _core.Config | str | os.PathLike[str] | None = None,
     render_mode: str | None = None,
+    turns: str | None = None,
     **overrides: Any,
 ):
-    """The AEC version (``parallel_to_aec`` of the ParallelEnv), unwrapped."""
-    return parallel_to_aec(parallel_env(config, render_mode=render_mode, **overrides))
+    """The AEC version of ``xsycon_v0``, unwrapped. ``turns`` (or the config's
+    ``env.turns``): ``"simultaneous"`` is ``parallel_to_aec`` of the ParallelEnv (every
+    carrier decides from the tick's snapshot); ``"sequential"`` is the native AEC env in
+    the paper's turn order (:class:`xsycon_env.xsycon_aec.XSyconAECEnv`)."""
+    cfg = with_turns(resolve_config(config, overrides), turns)
+    if cfg.env["turns"] == "sequential":
+        from xsycon_env.xsycon_aec import XSyconAECEnv
+
+        return XSyconAECEnv(cfg, render_mode=render_mode)
+    return parallel_to_aec(parallel_env(cfg, render_mode=render_mode))
 
 
 def env(
     config: _core.Config | str | os.PathLike[str] | None = None,
     render_mode: str | None = None,
+    turns: str | None = None,
     **overrides: Any,
 ):
-    """The AEC version of ``xsycon_v0``, as PettingZoo's ``env()`` constructors give it."""
-    return raw_env(config, render_mode=render_mode, **overrides)
+    """The AEC version of ``xsycon_v0``, as PettingZoo's ``env()`` constructors give it
+    (see :func:`raw_env` for ``turns``)."""
+    return raw_env(config, render_mode=render_mode, turns=turns, **overrides)

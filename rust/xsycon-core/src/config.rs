@@ -40,6 +40,24 @@ pub enum ObsScale {
     Normalized,
 }
 
+/// When carriers decide within a tick (the `[env]` table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Turns {
+    /// Every carrier decides from one snapshot taken before the tick's moves.
+    Simultaneous,
+    /// Carriers decide one at a time in the tick's random order (SPEC 6.4), each seeing
+    /// the moves made before it.
+    Sequential,
+}
+
+/// Environment options that are not observation or reward.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvConfig {
+    pub turns: Turns,
+}
+
 /// Per-carrier observation options of the environment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -103,6 +121,7 @@ pub struct Config {
     pub de_quota: u32,
     pub run_end: RunEnd,
     pub carriers_start_at_origin: bool,
+    pub env: EnvConfig,
     pub observation: ObservationConfig,
     pub reward: RewardConfig,
 }

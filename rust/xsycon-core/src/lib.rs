@@ -21,7 +21,7 @@ pub mod sim;
 pub mod sweep;
 pub mod torus;
 
-pub use config::{Config, Diffusion, ObsScale, RunEnd};
+pub use config::{Config, Diffusion, ObsScale, RunEnd, Turns};
 pub use error::{Error, Result};
 pub use sim::{Action, Carrier, Demand, DemandRecord, EndReason, Simulation, Summary};
 pub use torus::Torus;

@@ -36,6 +36,8 @@ pub struct Simulation {
     fleet: Fleet,
     demands: Demands,
     metrics: Metrics,
+    /// Turns taken in this tick's phase 4 when it runs one carrier at a time.
+    turn: usize,
     ended: Option<EndReason>,
 }
 
@@ -55,6 +57,7 @@ impl Simulation {
             fleet: Fleet::new(&cfg, n),
             demands: Demands::new(n),
             metrics: Metrics::new(&torus, cfg.num_carriers as usize, record_events),
+            turn: 0,
             ended: None,
             torus,
             cfg,
@@ -172,6 +175,33 @@ impl Simulation {
         Ok(())
     }
 
+    /// Phase 4 one carrier at a time, for a policy that decides at each carrier's turn
+    /// (the sequential mode): start the tick's turns in a fresh random order. Then
+    /// [`Simulation::next_carrier`] says whose turn it is and [`Simulation::take_turn`]
+    /// carries out its action; the world each carrier sees includes the moves before it.
+    /// The random draws are those of [`Simulation::move_with_actions`], in the same order.
+    pub fn begin_turns(&mut self) {
+        self.metrics.clear_credit();
+        self.fleet.shuffle_order(&mut self.rng);
+        self.turn = 0;
+    }
+
+    /// The carrier whose turn it is, or None once every carrier moved this tick.
+    pub fn next_carrier(&self) -> Option<usize> {
+        self.fleet.order.get(self.turn).map(|&i| i as usize)
+    }
+
+    /// Carry out `action` for the carrier whose turn it is (see [`Simulation::begin_turns`]).
+    pub fn take_turn(&mut self, action: Action) -> Result<()> {
+        let i = self
+            .next_carrier()
+            .ok_or_else(|| Error::Input("every carrier has moved this tick; finish the tick first".into()))?;
+        let (fleet, mut cx) = self.turn_context();
+        fleet.action_turn(i, action, &mut cx);
+        self.turn += 1;
+        Ok(())
+    }
+
     /// Phases 5-7: service, statistics, ticks += 1, and the end-of-run check (SPEC 10).
     pub fn finish_tick(&mut self) {
         self.service();
@@ -271,6 +301,19 @@ impl Simulation {
     /// Number of demands within service_radius of (x, y).
     pub fn demands_within(&self, x: f64, y: f64) -> usize {
         self.demands.within(&self.cfg, &self.torus, x, y)
+    }
+}
+
+/// Test helpers for other modules' tests (the env's): put carrier `i` somewhere.
+#[cfg(test)]
+impl Simulation {
+    pub(crate) fn place_for_test(&mut self, i: usize, x: f64, y: f64, heading: f64) {
+        let (x, y) = self.torus.wrap_point(x, y);
+        self.fleet.unlink(i);
+        let (hx, hy) = heading.to_radians().sin_cos();
+        self.fleet.carriers[i] = Carrier { x, y, hx, hy, energy: self.fleet.carriers[i].energy };
+        let p = self.torus.patch_of(x, y);
+        self.fleet.link(i, p);
     }
 }
 

@@ -519,6 +519,29 @@ impl PyWorld {
         Ok((end.terminated, end.truncated))
     }
 
+    /// Sequential mode (`env.turns = "sequential"`): the carrier whose turn it is.
+    #[getter]
+    fn acting(&self) -> PyResult<usize> {
+        self.world.acting().map_err(to_py_err)
+    }
+
+    /// Write carrier `carrier`'s observation of the world as it is now into `out`
+    /// (float32, (observation_size,)).
+    fn observe(&mut self, carrier: usize, out: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut o = buffer_mut::<f32>(out, "out", &[env::observation_size(self.world.config())])?;
+        self.world.write_observation(carrier, slice_mut(&mut o)).map_err(to_py_err)
+    }
+
+    /// Sequential mode: the acting carrier's turn with `action`. Returns (tick_done,
+    /// terminated, truncated); when the tick is done, every carrier's reward for it has
+    /// been written into `rewards` (float32, (C,)).
+    fn turn(&mut self, py: Python<'_>, action: i64, rewards: &Bound<'_, PyAny>) -> PyResult<(bool, bool, bool)> {
+        let mut r = buffer_mut::<f32>(rewards, "rewards", &[self.world.num_carriers()])?;
+        let (w, r) = (&mut self.world, slice_mut(&mut r));
+        let t = detached(py, || w.turn(action, r)).map_err(to_py_err)?;
+        Ok((t.tick_done, t.end.terminated, t.end.truncated))
+    }
+
     /// Write the global state (float32, (6, height, width)).
     fn state(&self, out: &Bound<'_, PyAny>) -> PyResult<()> {
         let t = self.world.simulation().torus();
@@ -648,6 +671,52 @@ impl PyVecWorlds {
         let (o, r, te, tr) = (slice_mut(&mut o), slice_mut(&mut r), slice_mut(&mut te), slice_mut(&mut tr));
         detached(py, || w.step(a, o, r, te, tr)).map_err(to_py_err)?;
         Ok((0..self.worlds.num_worlds()).filter(|&i| self.worlds.finished(i).is_some()).collect())
+    }
+
+    /// Sequential mode: reset every world and write the first turn's observations
+    /// (float32, (num_worlds, observation_size)) and acting carriers (int64, (num_worlds,)).
+    #[pyo3(signature = (obs, acting, seed=None))]
+    fn reset_turns(
+        &mut self,
+        py: Python<'_>,
+        obs: &Bound<'_, PyAny>,
+        acting: &Bound<'_, PyAny>,
+        seed: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let seed = optional_seed(seed)?;
+        let n = self.worlds.num_worlds();
+        let mut o = buffer_mut::<f32>(obs, "obs", &[n, self.worlds.observation_size()])?;
+        let mut a = buffer_mut::<i64>(acting, "acting", &[n])?;
+        let (w, o, a) = (&mut self.worlds, slice_mut(&mut o), slice_mut(&mut a));
+        detached(py, || w.reset_turns(seed, o, a)).map_err(to_py_err)
+    }
+
+    /// Sequential mode: one turn in every world (`actions`: int64, (num_worlds,)); writes
+    /// the next turn's `obs` and `acting`, and, on the tick's last turn, `rewards`,
+    /// `terminated`, `truncated` (num_agents each). Returns (tick_done, ended worlds).
+    #[allow(clippy::too_many_arguments)]
+    fn turn_step(
+        &mut self,
+        py: Python<'_>,
+        actions: &Bound<'_, PyAny>,
+        obs: &Bound<'_, PyAny>,
+        acting: &Bound<'_, PyAny>,
+        rewards: &Bound<'_, PyAny>,
+        terminated: &Bound<'_, PyAny>,
+        truncated: &Bound<'_, PyAny>,
+    ) -> PyResult<(bool, Vec<usize>)> {
+        let (n, m) = (self.worlds.num_worlds(), self.worlds.num_agents());
+        let act = actions_of(actions, &[n])?;
+        let mut o = buffer_mut::<f32>(obs, "obs", &[n, self.worlds.observation_size()])?;
+        let mut ac = buffer_mut::<i64>(acting, "acting", &[n])?;
+        let mut r = buffer_mut::<f32>(rewards, "rewards", &[m])?;
+        let mut te = buffer_mut::<bool>(terminated, "terminated", &[m])?;
+        let mut tr = buffer_mut::<bool>(truncated, "truncated", &[m])?;
+        let (w, act) = (&mut self.worlds, act.as_slice().expect("contiguous"));
+        let (o, ac, r) = (slice_mut(&mut o), slice_mut(&mut ac), slice_mut(&mut r));
+        let (te, tr) = (slice_mut(&mut te), slice_mut(&mut tr));
+        let done = detached(py, || w.turn_step(act, o, ac, r, te, tr)).map_err(to_py_err)?;
+        Ok((done, (0..n).filter(|&i| self.worlds.finished(i).is_some()).collect()))
     }
 
     /// For a world that ended in the last step: (metrics dict, terminated, truncated);

@@ -3,16 +3,21 @@
 //! stepped in parallel ([`VecWorlds`]). Both the PettingZoo ParallelEnv and the
 //! vector env use these, so they agree by construction.
 //!
+//! Sequential turns (the paper's turn order, one carrier at a time) are in [`turns`].
+//!
 //! Tick order: `reset` = setup plus the next tick's urgency, field and environment
 //! updates; `step` = moves (from the actions), service, statistics, ticks += 1, then
 //! the next tick's urgency, field and environment updates. So each observation shows
 //! exactly the world the next moves will see, the same sequence as SPEC section 6.
 
-use crate::config::{Config, ObsScale, RewardConfig};
+use crate::config::{Config, ObsScale, RewardConfig, Turns};
 use crate::error::{Error, Result};
 use crate::sim::{Action, EndReason, Simulation, Summary, TickCredit};
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
+
+mod turns;
+pub use turns::TurnEnd;
 
 /// Cells of the von Neumann sample, in observation order.
 pub const CELLS: [&str; 5] = ["here", "north", "east", "south", "west"];
@@ -89,6 +94,9 @@ impl EnvWorld {
     fn start(cfg: Config, seed: u64) -> Result<Simulation> {
         let mut sim = Simulation::new(cfg, seed, false)?;
         sim.begin_tick();
+        if sim.config().env.turns == Turns::Sequential {
+            sim.begin_turns();
+        }
         Ok(sim)
     }
 
@@ -140,6 +148,12 @@ impl EnvWorld {
         if self.sim.ended().is_some() {
             return Err(Error::Input("step() after the episode ended; call reset() first".into()));
         }
+        if self.sim.config().env.turns == Turns::Sequential {
+            return Err(Error::Input(
+                "this world takes turns (env.turns = \"sequential\"): one carrier's action at a time, with turn()"
+                    .into(),
+            ));
+        }
         for (i, (&a, slot)) in actions.iter().zip(self.actions.iter_mut()).enumerate() {
             *slot = Action::from_index(a)
                 .ok_or_else(|| Error::Input(format!("carrier {i}: action {a} is not {}", Action::EXPECTED)))?;
@@ -164,56 +178,52 @@ impl EnvWorld {
 
     /// Write every carrier's observation, row-major (carriers x observation_size).
     pub fn write_observations(&mut self, out: &mut [f32]) -> Result<()> {
-        let cfg = self.sim.config();
-        let d = observation_size(cfg);
+        let d = observation_size(self.sim.config());
         let c = self.actions.len();
         if out.len() != c * d {
             return Err(Error::Input(format!("observation buffer holds {} values, expected {c} x {d}", out.len())));
         }
-        let (de_scale, hz_scale, count_scale) = match cfg.observation.scale {
-            ObsScale::Raw => (1.0, 1.0, 1.0),
-            ObsScale::Normalized => (
-                1.0 / (cfg.s0 + cfg.alpha * cfg.u_max + cfg.beacon_bonus).max(1e-9),
-                1.0 / cfg.hz_source.max(1e-9),
-                0.25,
-            ),
-        };
-        let noise = (cfg.observation.field_noise > 0.0)
-            .then(|| Normal::new(0.0, cfg.observation.field_noise).expect("sd >= 0"));
-        let (heading, nearby) = (cfg.observation.heading, cfg.observation.demands_nearby);
-        let sim = &self.sim;
-        let (phi_de, phi_hz, blocked, counts) = (sim.phi_de(), sim.phi_hz(), sim.blocked(), sim.patch_counts());
-        let torus = sim.torus();
+        let scales = ObservationScales::of(self.sim.config());
         for (i, row) in out.chunks_exact_mut(d).enumerate() {
-            let here = sim.carrier_patch(i);
-            let nb = torus.neighbours4[here];
-            let cells = [here, nb[0] as usize, nb[1] as usize, nb[2] as usize, nb[3] as usize];
-            for (k, &p) in cells.iter().enumerate() {
-                let (mut de, mut hz) = (phi_de[p], phi_hz[p]);
-                if let Some(n) = &noise {
-                    de = (de + n.sample(&mut self.noise_rng)).max(0.0);
-                    hz = (hz + n.sample(&mut self.noise_rng)).max(0.0);
-                }
-                let others = counts[p] - (k == 0) as u32;
-                row[4 * k] = (de * de_scale) as f32;
-                row[4 * k + 1] = (hz * hz_scale) as f32;
-                row[4 * k + 2] = blocked[p] as u8 as f32;
-                row[4 * k + 3] = (others as f64 * count_scale) as f32;
-            }
-            row[20] = sim.crowded(i) as u8 as f32;
-            let mut j = 21;
-            if heading {
-                let c = &sim.carriers()[i];
-                row[j] = c.hx as f32;
-                row[j + 1] = c.hy as f32;
-                j += 2;
-            }
-            if nearby {
-                let c = &sim.carriers()[i];
-                row[j] = sim.demands_within(c.x, c.y) as f32;
-            }
+            self.write_row(i, row, &scales);
         }
         Ok(())
+    }
+
+    /// Write carrier `i`'s observation into `row` (observation_size values): the von
+    /// Neumann sample of its patch and neighbours, crowded, and the optional features.
+    fn write_row(&mut self, i: usize, row: &mut [f32], scales: &ObservationScales) {
+        let sim = &self.sim;
+        let cfg = sim.config();
+        let (phi_de, phi_hz, blocked, counts) = (sim.phi_de(), sim.phi_hz(), sim.blocked(), sim.patch_counts());
+        let torus = sim.torus();
+        let here = sim.carrier_patch(i);
+        let nb = torus.neighbours4[here];
+        let cells = [here, nb[0] as usize, nb[1] as usize, nb[2] as usize, nb[3] as usize];
+        for (k, &p) in cells.iter().enumerate() {
+            let (mut de, mut hz) = (phi_de[p], phi_hz[p]);
+            if let Some(n) = &scales.noise {
+                de = (de + n.sample(&mut self.noise_rng)).max(0.0);
+                hz = (hz + n.sample(&mut self.noise_rng)).max(0.0);
+            }
+            let others = counts[p] - (k == 0) as u32;
+            row[4 * k] = (de * scales.de) as f32;
+            row[4 * k + 1] = (hz * scales.hz) as f32;
+            row[4 * k + 2] = blocked[p] as u8 as f32;
+            row[4 * k + 3] = (others as f64 * scales.count) as f32;
+        }
+        row[20] = sim.crowded(i) as u8 as f32;
+        let mut j = 21;
+        if cfg.observation.heading {
+            let c = &sim.carriers()[i];
+            row[j] = c.hx as f32;
+            row[j + 1] = c.hy as f32;
+            j += 2;
+        }
+        if cfg.observation.demands_nearby {
+            let c = &sim.carriers()[i];
+            row[j] = sim.demands_within(c.x, c.y) as f32;
+        }
     }
 
     /// The global state for centralised critics: [`STATE_CHANNELS`] x height x width.
@@ -268,6 +278,30 @@ pub fn rewards_from_credit(w: &RewardConfig, credit: &TickCredit, rewards: &mut 
     }
     if w.team {
         rewards.fill(total as f32);
+    }
+}
+
+/// The observation's scale factors and sensor noise for a config (see `[observation]`).
+struct ObservationScales {
+    de: f64,
+    hz: f64,
+    count: f64,
+    noise: Option<Normal<f64>>,
+}
+
+impl ObservationScales {
+    fn of(cfg: &Config) -> ObservationScales {
+        let (de, hz, count) = match cfg.observation.scale {
+            ObsScale::Raw => (1.0, 1.0, 1.0),
+            ObsScale::Normalized => (
+                1.0 / (cfg.s0 + cfg.alpha * cfg.u_max + cfg.beacon_bonus).max(1e-9),
+                1.0 / cfg.hz_source.max(1e-9),
+                0.25,
+            ),
+        };
+        let noise = (cfg.observation.field_noise > 0.0)
+            .then(|| Normal::new(0.0, cfg.observation.field_noise).expect("sd >= 0"));
+        ObservationScales { de, hz, count, noise }
     }
 }
 

@@ -1,0 +1,181 @@
+"""``xsycon_v0`` in the paper's own turn order: a native PettingZoo AEC env."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import AECEnv
+
+from xsycon_env import _core
+from xsycon_env.config import resolve_config
+from xsycon_env.xsycon_v0 import check_action, observation_bounds, state_space, with_turns
+
+
+class XSyconAECEnv(AECEnv):
+    """``xsycon_v0`` with carriers acting one at a time, as in the reference model.
+
+    Everything is as in :class:`xsycon_env.xsycon_v0.XSyconParallelEnv` (observation,
+    actions, rewards, episode end, state) except the turn order.
+
+    ## Turn order
+
+    In every tick the carriers act in a fresh random order (SPEC 6.4, drawn from the
+    run's own random stream exactly as in the simultaneous mode). ``agent_selection`` is
+    the carrier whose turn it is; ``observe(agent)`` is written from the world as it is
+    now, so the acting carrier sees the moves of the carriers before it. After the tick's
+    last carrier the tick finishes (service, statistics, the next tick's field and
+    environment updates).
+
+    ## Rewards
+
+    Per tick, as in the ParallelEnv. ``rewards`` changes only at the tick's last turn,
+    when it holds every carrier's reward for the tick (on the other turns it is 0 for
+    all); ``_cumulative_rewards`` follows PettingZoo's convention: an agent's entry is
+    reset when it acts and accumulates every ``rewards`` given since, so ``last()`` at a
+    carrier's turn returns its reward of the previous tick.
+
+    ## Episode end
+
+    At the end of the tick where the quota or max_ticks is reached every carrier is
+    terminated or truncated, with the episode's SPEC metrics in its info; each is then
+    stepped with ``None`` (PettingZoo's dead step) until ``agents`` is empty.
+
+    Greedy through this env makes the decisions of the published controller: the same
+    rule, at the same point of the tick, on the same world. Its random draws (the tie
+    noise, the wander coin) come from the policy's own generator rather than the run's,
+    so runs are the same process as the built-in controller's, not the same runs.
+
+    ## Arguments
+
+    ``XSyconAECEnv(config=None, render_mode=None, **overrides)``, or
+    ``xsycon_env.env(config, turns="sequential")``.
+    """
+
+    metadata = {
+        "name": "xsycon_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 10,
+        "is_parallelizable": False,
+    }
+
+    def __init__(
+        self,
+        config: _core.Config | str | os.PathLike[str] | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
+        self.config = with_turns(resolve_config(config, overrides), "sequential")
+        self.render_mode = render_mode
+        n = int(self.config.num_carriers)
+        self.possible_agents = [f"carrier_{i}" for i in range(n)]
+        self.agents = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._world = _core.World(self.config, 0)
+        self._obs = np.zeros(self.config.observation_size, dtype=np.float32)
+        self._all_obs = np.zeros((n, self.config.observation_size), dtype=np.float32)  # reset writes every row
+        self._rewards = np.zeros(n, dtype=np.float32)
+        low, high = observation_bounds(self.config)
+        self._observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._action_space = spaces.Discrete(_core.NUM_ACTIONS)
+        self.state_space = state_space(self.config)
+        self._state = np.zeros(self.state_space.shape, dtype=np.float32)
+        self._seeded = False
+        self._viewer: Any = None
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._observation_space
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        self._check_agent(agent)
+        return self._action_space
+
+    def _check_agent(self, agent: str) -> None:
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; agents are carrier_0 .. carrier_{len(self._index) - 1}")
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> None:
+        if seed is None and not self._seeded:
+            seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+        if seed is not None:
+            self._world.reset(self._all_obs, seed)
+            self._seeded = True
+        else:
+            self._world.reset(self._all_obs)
+        self.agents = self.possible_agents[:]
+        self.rewards = dict.fromkeys(self.agents, 0.0)
+        self._cumulative_rewards = dict.fromkeys(self.agents, 0.0)
+        self.terminations = dict.fromkeys(self.agents, False)
+        self.truncations = dict.fromkeys(self.agents, False)
+        self.infos = {a: {} for a in self.agents}
+        self.agent_selection = self.possible_agents[self._world.acting]
+        if self.render_mode == "human":
+            self.render()
+
+    def observe(self, agent: str) -> np.ndarray:
+        self._check_agent(agent)
+        self._world.observe(self._index[agent], self._obs)
+        return self._obs.copy()
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if self.terminations[agent] or self.truncations[agent]:
+            self._was_dead_step(action)
+            return
+        a = check_action(agent, action)
+        self._cumulative_rewards[agent] = 0.0
+        tick_done, terminated, truncated = self._world.turn(a, self._rewards)
+        if tick_done:
+            self.rewards = dict(zip(self.agents, self._rewards.tolist()))
+        else:
+            self._clear_rewards()
+        if terminated or truncated:
+            metrics = self._world.summary()
+            self.terminations = dict.fromkeys(self.agents, terminated)
+            self.truncations = dict.fromkeys(self.agents, truncated)
+            self.infos = {x: {"metrics": metrics} for x in self.agents}
+            self.agent_selection = self.agents[0]
+        else:
+            self.agent_selection = self.possible_agents[self._world.acting]
+        self._accumulate_rewards()
+        if self.render_mode == "human":
+            self.render()
+
+    def state(self) -> np.ndarray:
+        """Global view, as :meth:`XSyconParallelEnv.state`."""
+        self._world.state(self._state)
+        return self._state.copy()
+
+    @property
+    def world(self) -> _core.World:
+        """The underlying world (read-only views of fields, carriers and demands)."""
+        return self._world
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from xsycon_env import render
+
+        frame = render.frame(self._world)
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._viewer is None:
+            self._viewer = render.Window(frame.shape, fps=self.metadata["render_fps"])
+        self._viewer.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
