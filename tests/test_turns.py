@@ -84,3 +84,14 @@ def test_greedy_in_turns_finishes_episodes_through_eval(tmp_path):
     assert len(rows) == 3 and all(r["ticks"] == 200 for r in rows)
     pol = GreedyPolicy(cfg, 1)
     assert pol(np.zeros((2, 21), np.float32)).shape == (2,)
+
+
+def test_whole_tick_faces_refuse_the_sequential_mode():
+    from xsycon_env.sb3 import XSyconVecEnv
+
+    venv = xs.VecEnv(num_worlds=2, env={"turns": "sequential"})
+    venv.reset_turns()
+    with pytest.raises(RuntimeError, match="step_turn"):
+        venv.step(np.zeros(venv.num_agents, dtype=np.int64))
+    with pytest.raises(ValueError, match="SB3 face"):
+        XSyconVecEnv(num_worlds=2, env={"turns": "sequential"})

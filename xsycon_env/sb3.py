@@ -35,6 +35,11 @@ class XSyconVecEnv(SB3VecEnv):
         **overrides: Any,
     ) -> None:
         self.env = VecEnv(config, num_worlds=num_worlds, seed=seed, threads=threads, **overrides)
+        if self.env.config.env["turns"] != "simultaneous":
+            # One SB3 step is one tick of every carrier; turn-by-turn stepping does not fit
+            # SB3's fixed set of sub-envs. Evaluate a trained model in turns with
+            # `xsycon eval --turns sequential` instead.
+            raise ValueError("env.turns: the SB3 face steps whole ticks (turns = 'simultaneous'); got 'sequential'")
         self.config = self.env.config
         self.render_mode = render_mode
         self._next_seed: int | None = seed

@@ -85,6 +85,8 @@ class VecEnv:
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         """One tick in every world. ``actions``: integers in 0..6, shape (num_agents,)."""
+        if self.config.env["turns"] == "sequential":
+            raise RuntimeError("this VecEnv takes turns (env.turns = 'sequential'): use reset_turns() and step_turn()")
         ended = self._worlds.step(
             self._actions(actions), self.observations, self.rewards, self.terminated, self.truncated
         )
