@@ -22,7 +22,8 @@ REPORTED = [
 
 #: Why the random baseline can miss as few demands as greedy: printed under the table.
 RANDOM_NOTE = (
-    "Random can miss about as few demands as greedy (at the baseline, within the CI) because random walkers "
+    "Random can miss as few demands as greedy, or fewer (at the baseline by 0.01-0.02, near the edge of the CI), "
+    "because random walkers "
     "spread over the whole torus (coverage entropy near its maximum, ln 256 = 5.55 nats) and touch a new demand "
     "within a few dozen ticks, whereas greedy carriers gather on the demands whose field they already sense and "
     "leave a demand far from any field undiscovered until the swarm frees up (its mean_ttfr is several times "

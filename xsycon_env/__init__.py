@@ -40,6 +40,7 @@ __all__ = [
     "SetupError",
     "Simulation",
     "TableError",
+    "CarrierEnv",
     "VecEnv",
     "config_path",
     "env",
@@ -49,11 +50,19 @@ __all__ = [
     "raw_env",
     "read_reference",
     "run_sweep",
+    "single_agent_env",
     "sweep_columns",
     "validate",
 ]
 
 __version__ = "0.1.0"
+
+# `gymnasium.make("xsycon/Carrier-v0")` needs the id registered. Registering imports
+# gymnasium (half a second), so do it here only when the caller already has gymnasium;
+# otherwise importing xsycon_env.single_agent (or using "xsycon_env:xsycon/Carrier-v0")
+# registers it.
+if "gymnasium" in __import__("sys").modules:
+    from xsycon_env import single_agent as _single_agent  # noqa: F401
 
 
 def config_path(name: str | os.PathLike[str]) -> Path:
@@ -142,4 +151,8 @@ def __getattr__(name: str) -> Any:
         from xsycon_env.vector import VecEnv
 
         return VecEnv
+    if name in ("single_agent_env", "CarrierEnv"):
+        from xsycon_env import single_agent
+
+        return single_agent.CarrierEnv
     raise AttributeError(f"module 'xsycon_env' has no attribute {name!r}")

@@ -116,4 +116,9 @@ class XSyconVecEnv(SB3VecEnv):
         return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._indices(indices)]
+        """True for SB3's ``Monitor`` only: every sub-env already reports ``episode``
+        infos (return and length) as a Monitor would, so ``evaluate_policy`` need not warn;
+        no other wrapper is applied."""
+        from stable_baselines3.common.monitor import Monitor
+
+        return [wrapper_class is Monitor for _ in self._indices(indices)]

@@ -159,7 +159,8 @@ class XSyconAECEnv(AECEnv):
         """The underlying world (read-only views of fields, carriers and demands)."""
         return self._world
 
-    def render(self) -> np.ndarray | None:
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """As :meth:`XSyconParallelEnv.render` (``mode`` is accepted and ignored)."""
         if self.render_mode is None:
             import gymnasium
 

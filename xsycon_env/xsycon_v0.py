@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
-from pettingzoo.utils import parallel_to_aec
+from pettingzoo.utils import wrappers
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from xsycon_env import _core
 from xsycon_env.config import resolve_config
@@ -286,7 +287,10 @@ class XSyconParallelEnv(ParallelEnv):
         """The underlying world (read-only views of fields, carriers and demands)."""
         return self._world
 
-    def render(self) -> np.ndarray | None:
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """A frame of the world (``rgb_array``) or a window (``human``), as
+        ``render_mode`` says. ``mode`` is accepted for old callers (RLlib passes one) and
+        ignored: the render mode is fixed at construction, as Gymnasium prescribes."""
         if self.render_mode is None:
             import gymnasium
 
@@ -332,39 +336,58 @@ class XSyconParallelEnv(ParallelEnv):
         self.__init__(_core.Config.from_toml(state["config"]), state["render_mode"])
 
 
+def _max_cycles(overrides: dict[str, Any], max_cycles: int | None) -> dict[str, Any]:
+    """PettingZoo's ``max_cycles`` convention: the episode's length in cycles (ticks), the
+    config's ``max_ticks``."""
+    if max_cycles is None:
+        return overrides
+    if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
+        raise ValueError(f"max_cycles: expected a whole number >= 1 (it sets max_ticks), got {max_cycles!r}")
+    if "max_ticks" in overrides:
+        raise ValueError("max_cycles and max_ticks: give one of them (max_cycles is PettingZoo's name for max_ticks)")
+    return {**overrides, "max_ticks": int(max_cycles)}
+
+
 def parallel_env(
     config: _core.Config | str | os.PathLike[str] | None = None,
     render_mode: str | None = None,
+    max_cycles: int | None = None,
     **overrides: Any,
 ) -> XSyconParallelEnv:
-    """The PettingZoo ParallelEnv ``xsycon_v0``."""
-    return XSyconParallelEnv(config, render_mode=render_mode, **overrides)
+    """The PettingZoo ParallelEnv ``xsycon_v0``. ``max_cycles`` (PettingZoo's convention)
+    sets ``max_ticks``."""
+    return XSyconParallelEnv(config, render_mode=render_mode, **_max_cycles(overrides, max_cycles))
 
 
 def raw_env(
     config: _core.Config | str | os.PathLike[str] | None = None,
     render_mode: str | None = None,
     turns: str | None = None,
+    max_cycles: int | None = None,
     **overrides: Any,
 ):
     """The AEC version of ``xsycon_v0``, unwrapped. ``turns`` (or the config's
-    ``env.turns``): ``"simultaneous"`` is ``parallel_to_aec`` of the ParallelEnv (every
-    carrier decides from the tick's snapshot); ``"sequential"`` is the native AEC env in
-    the paper's turn order (:class:`xsycon_env.xsycon_aec.XSyconAECEnv`)."""
-    cfg = with_turns(resolve_config(config, overrides), turns)
+    ``env.turns``): ``"simultaneous"`` is the ParallelEnv seen through PettingZoo's
+    ``parallel_to_aec_wrapper`` (every carrier decides from the tick's snapshot);
+    ``"sequential"`` is the native AEC env in the paper's turn order
+    (:class:`xsycon_env.xsycon_aec.XSyconAECEnv`). ``max_cycles`` sets ``max_ticks``."""
+    cfg = with_turns(resolve_config(config, _max_cycles(overrides, max_cycles)), turns)
     if cfg.env["turns"] == "sequential":
         from xsycon_env.xsycon_aec import XSyconAECEnv
 
         return XSyconAECEnv(cfg, render_mode=render_mode)
-    return parallel_to_aec(parallel_env(cfg, render_mode=render_mode))
+    return parallel_to_aec_wrapper(XSyconParallelEnv(cfg, render_mode=render_mode))
 
 
 def env(
     config: _core.Config | str | os.PathLike[str] | None = None,
     render_mode: str | None = None,
     turns: str | None = None,
+    max_cycles: int | None = None,
     **overrides: Any,
 ):
-    """The AEC version of ``xsycon_v0``, as PettingZoo's ``env()`` constructors give it
-    (see :func:`raw_env` for ``turns``)."""
-    return raw_env(config, render_mode=render_mode, turns=turns, **overrides)
+    """The AEC version of ``xsycon_v0`` with PettingZoo's standard wrappers
+    (AssertOutOfBounds, then OrderEnforcing), as PettingZoo's ``env()`` constructors give
+    it; see :func:`raw_env` for ``turns`` and ``max_cycles``."""
+    aec = raw_env(config, render_mode=render_mode, turns=turns, max_cycles=max_cycles, **overrides)
+    return wrappers.OrderEnforcingWrapper(wrappers.AssertOutOfBoundsWrapper(aec))

@@ -175,6 +175,26 @@ impl Simulation {
         Ok(())
     }
 
+    /// Phase 4 with the built-in greedy controller for every carrier but `carrier`, which
+    /// carries out `action` at its turn: one learner among the published controller.
+    pub fn move_greedy_except(&mut self, carrier: usize, action: Action) -> Result<()> {
+        if carrier >= self.fleet.carriers.len() {
+            return Err(Error::Input(format!("carrier {carrier}: there are {} carriers", self.fleet.carriers.len())));
+        }
+        self.metrics.clear_credit();
+        self.fleet.shuffle_order(&mut self.rng);
+        let (fleet, mut cx) = self.turn_context();
+        for k in 0..fleet.order.len() {
+            let i = fleet.order[k] as usize;
+            if i == carrier {
+                fleet.action_turn(i, action, &mut cx);
+            } else {
+                fleet.greedy_turn(i, &mut cx);
+            }
+        }
+        Ok(())
+    }
+
     /// Phase 4 one carrier at a time, for a policy that decides at each carrier's turn
     /// (the sequential mode): start the tick's turns in a fresh random order. Then
     /// [`Simulation::next_carrier`] says whose turn it is and [`Simulation::take_turn`]

@@ -519,6 +519,30 @@ impl PyWorld {
         Ok((end.terminated, end.truncated))
     }
 
+    /// One tick in which `carrier` takes `action` and every other carrier is the built-in
+    /// greedy controller; writes `obs` (float32, (C, observation_size)) and `rewards`
+    /// (float32, (C,)) and returns (terminated, truncated).
+    fn step_among_greedy(
+        &mut self,
+        py: Python<'_>,
+        carrier: usize,
+        action: i64,
+        obs: &Bound<'_, PyAny>,
+        rewards: &Bound<'_, PyAny>,
+    ) -> PyResult<(bool, bool)> {
+        let c = self.world.num_carriers();
+        let mut o = buffer_mut::<f32>(obs, "obs", &[c, env::observation_size(self.world.config())])?;
+        let mut r = buffer_mut::<f32>(rewards, "rewards", &[c])?;
+        let (w, o, r) = (&mut self.world, slice_mut(&mut o), slice_mut(&mut r));
+        let end = detached(py, || {
+            let end = w.step_among_greedy(carrier, action, r)?;
+            w.write_observations(o)?;
+            Ok::<_, Error>(end)
+        })
+        .map_err(to_py_err)?;
+        Ok((end.terminated, end.truncated))
+    }
+
     /// Sequential mode (`env.turns = "sequential"`): the carrier whose turn it is.
     #[getter]
     fn acting(&self) -> PyResult<usize> {

@@ -159,17 +159,38 @@ impl EnvWorld {
                 .ok_or_else(|| Error::Input(format!("carrier {i}: action {a} is not {}", Action::EXPECTED)))?;
         }
         self.sim.move_with_actions(&self.actions)?;
+        Ok(self.finish_step(rewards))
+    }
+
+    /// One tick in which carrier `carrier` takes `action` and every other carrier is the
+    /// built-in greedy controller, at its turn in the tick's random order (the single-agent
+    /// view among greedy teammates). Rewards and the end as in [`EnvWorld::step`].
+    pub fn step_among_greedy(&mut self, carrier: usize, action: i64, rewards: &mut [f32]) -> Result<StepEnd> {
+        let c = self.actions.len();
+        if rewards.len() != c {
+            return Err(Error::Input(format!("expected {c} reward slots (one per carrier), got {}", rewards.len())));
+        }
+        if self.sim.ended().is_some() {
+            return Err(Error::Input("step() after the episode ended; call reset() first".into()));
+        }
+        let a = Action::from_index(action)
+            .ok_or_else(|| Error::Input(format!("carrier {carrier}: action {action} is not {}", Action::EXPECTED)))?;
+        self.sim.move_greedy_except(carrier, a)?;
+        Ok(self.finish_step(rewards))
+    }
+
+    /// After the moves: service, statistics, rewards, and the next tick's updates (or the end).
+    fn finish_step(&mut self, rewards: &mut [f32]) -> StepEnd {
         self.sim.finish_tick();
         self.write_rewards(rewards);
-        let end = match self.sim.ended() {
+        match self.sim.ended() {
             Some(EndReason::Quota) => StepEnd { terminated: true, truncated: false },
             Some(EndReason::MaxTicks) => StepEnd { terminated: false, truncated: true },
             None => {
                 self.sim.begin_tick();
                 StepEnd::default()
             }
-        };
-        Ok(end)
+        }
     }
 
     fn write_rewards(&self, rewards: &mut [f32]) {

@@ -234,3 +234,25 @@ mod tests {
         assert!(s.turn(7, &mut [0.0; 2]).unwrap_err().to_string().contains("action 7"));
     }
 }
+
+#[cfg(test)]
+mod among_greedy_tests {
+    use super::*;
+    use crate::config::Config;
+
+    #[test]
+    fn one_learner_among_greedy_carriers() {
+        let mut w = EnvWorld::new(Config::from_table("max_ticks = 200".parse().unwrap()).unwrap(), 2).unwrap();
+        let mut rewards = [0.0f32; 25];
+        for _ in 0..200 {
+            let end = w.step_among_greedy(3, 0, &mut rewards).unwrap();
+            if end.truncated || end.terminated {
+                break;
+            }
+        }
+        let carriers = w.simulation().carriers();
+        assert_eq!(carriers[3].energy, 0, "the learner stayed, as told");
+        assert!(carriers.iter().enumerate().filter(|(i, _)| *i != 3).all(|(_, c)| c.energy > 0), "the others move");
+        assert!(w.step_among_greedy(25, 0, &mut rewards).is_err());
+    }
+}
