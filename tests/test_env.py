@@ -298,8 +298,12 @@ def test_greedy_sees_the_same_rule_through_normalised_observations():
 
 def test_greedy_serves_faster_than_random():
     # Random walkers find demands quickly (low TTFR) but rarely stay to finish them, so
-    # the greedy controller's advantage shows in time in system; over 1500 ticks it is
-    # about half of random's (measured: ~180 vs ~350 ticks), so the margin is wide.
+    # the greedy controller's advantage shows in time in system. Tolerance, derived
+    # rather than fitted: the claim is "greedy is faster"; a run's mean time in system
+    # has an sd of 11-21 ticks at the baseline (SPEC 12), so the mean of 3 runs has an sd
+    # below 12 and the difference of two such means below 17. Requiring greedy < 0.8 x
+    # random asks for a gap of at least ~60 ticks at random's level (~300+ over 1500
+    # ticks), more than 3.5 sd of that difference: a real, not a lucky, advantage.
     cfg = xs.load_config(max_ticks=1500, hazard=0.15, kappa=1.2)
     latency = {}
     for name, cls in [("greedy", GreedyPolicy), ("random", RandomPolicy)]:

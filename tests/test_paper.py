@@ -80,21 +80,43 @@ def test_figures_place_the_reference_beside_ours(small_sweep, tmp_path, referenc
     assert float(kappa["reference (NetLogo)"]["miss_rate_mean"]) == pytest.approx(ref["miss_rate"][sel].mean())
 
 
-def test_snapshot(tmp_path):
-    out = snapshot(xs.load_config(), 50, tmp_path / "snap.png", seed=2)
-    with Image.open(out) as im:
-        assert im.size[0] > 300
+def test_snapshot_draws_the_world_of_that_tick(tmp_path):
+    # Two snapshots of one run at different ticks differ, and the same tick twice is the
+    # same picture (a snapshot is the run's world, not a fresh random one).
+    a = snapshot(xs.load_config(), 50, tmp_path / "a.png", seed=2)
+    b = snapshot(xs.load_config(), 50, tmp_path / "b.png", seed=2)
+    c = snapshot(xs.load_config(), 300, tmp_path / "c.png", seed=2)
+    with Image.open(a) as ia, Image.open(b) as ib, Image.open(c) as ic:
+        pa, pb, pc = (np.asarray(i.convert("RGB")) for i in (ia, ib, ic))
+    assert pa.shape == pb.shape and (pa == pb).all()
+    assert pa.shape != pc.shape or (pa != pc).any()
 
 
 def test_report_and_beacon_pairs(small_sweep):
     text = report(small_sweep)
-    assert "Beaconing" in text and "F1" in text and "F4" in text and "Work-conservation" in text
     runs = read_runs(small_sweep)
+    on = np.isclose(runs["beacon_bonus"], 4.0)
+    # F1's table holds the baseline slice's mean miss rate per kappa, of the beacon-on runs.
+    for kappa in (0.5, 1.2):
+        sel = (
+            on
+            & np.isclose(runs["num_carriers"], 25)
+            & np.isclose(runs["hazard"], 0.15)
+            & np.isclose(runs["p_new_de"], 0.03)
+            & np.isclose(runs["kappa"], kappa)
+        )
+        assert f"| {kappa:g} | {runs['miss_rate'][sel].mean():.4f} |" in text
     e = beacon_effect(runs)
     assert e["pairs"] == len(runs["seed"]) // 2
-    on = np.isclose(runs["beacon_bonus"], 4.0)
-    # The paired mean difference equals the difference of the arms' means (same pairs).
-    assert e["mean_latency"][0] == pytest.approx(runs["mean_latency"][on].mean() - runs["mean_latency"][~on].mean())
+    # Each pair is one (setting, seed) with beaconing on and off: pair them by hand.
+    keys = ("num_carriers", "p_new_de", "hazard", "kappa", "seed")
+    off_at = {tuple(float(runs[k][i]) for k in keys): i for i in np.flatnonzero(~on)}
+    d = [
+        runs["mean_latency"][i] - runs["mean_latency"][off_at[tuple(float(runs[k][i]) for k in keys)]]
+        for i in np.flatnonzero(on)
+    ]
+    assert e["mean_latency"][0] == pytest.approx(np.mean(d))
+    assert f"{e['mean_latency'][0]:+.4g}" in text
 
 
 def test_work_conservation_bound_holds_on_every_run(small_sweep):

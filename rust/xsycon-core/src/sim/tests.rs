@@ -634,3 +634,20 @@ fn tick_credit_splits_work_and_completions_among_the_servers() {
     sim.action_turn(0, Action::East);
     assert_eq!(sim.credit().moves, vec![0, 0, 1]);
 }
+
+#[test]
+fn coverage_entropy_is_minus_sum_p_ln_p_of_the_visits() {
+    // One carrier standing still for 3 ticks, then moved to another bin for 1: visits
+    // 3 and 1, p = 3/4, 1/4.
+    let mut sim = quiet(1);
+    place(&mut sim, 0, -16.0, -16.0, 0.0);
+    for _ in 0..3 {
+        sim.action_turn(0, Action::Stay);
+    }
+    place(&mut sim, 0, 16.0, 16.0, 0.0);
+    sim.action_turn(0, Action::Stay);
+    let h = -(0.75f64 * 0.75f64.ln() + 0.25 * 0.25f64.ln());
+    assert!(close(sim.summary().coverage_entropy, h), "{} vs {h}", sim.summary().coverage_entropy);
+    assert_eq!(sim.metrics.coverage.counts[0], 3);
+    assert_eq!(sim.metrics.coverage.counts[255], 1);
+}
