@@ -58,6 +58,7 @@ def run_episodes(
     from tqdm.auto import tqdm
 
     from baselines import make_policy
+    from xsycon_env.progress import advance
     from xsycon_env.vector import VecEnv
     from xsycon_env.xsycon_v0 import with_turns
 
@@ -81,7 +82,9 @@ def run_episodes(
             for e in infos:
                 if metrics[e["world"]] is None:
                     metrics[e["world"]] = e["metrics"]
-            bar.update(int(tick_done))
+            if tick_done:
+                advance(bar, bar.n + 1)
+        bar.total = bar.n  # every episode ended: at quota (before max_ticks) or at max_ticks
     return [dict(m, episode=i, seed=seed + i) for i, m in enumerate(metrics) if m is not None]
 
 

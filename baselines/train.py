@@ -68,12 +68,14 @@ def progress_callback(total: int):
     from stable_baselines3.common.callbacks import BaseCallback
     from tqdm.auto import tqdm
 
+    from xsycon_env.progress import advance
+
     class Progress(BaseCallback):
         def _on_training_start(self) -> None:
             self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="train", mininterval=1.0)
 
         def _on_step(self) -> bool:
-            self.bar.update(self.num_timesteps - self.bar.n)
+            advance(self.bar, self.num_timesteps)
             seen = set()
             for info in self.locals["infos"]:
                 m = info.get("metrics")

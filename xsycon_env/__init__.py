@@ -125,12 +125,14 @@ def run_sweep(
     if progress is True:
         from tqdm.auto import tqdm
 
+        from xsycon_env.progress import advance
+
         def callback(done: int, total: int) -> None:
             # The bar opens with the first report, so a sweep refused up front shows none.
             nonlocal bar
             if bar is None:
                 bar = tqdm(total=total, initial=done, unit="run", desc=f"sweep {Path(path).name}", mininterval=1.0)
-            bar.update(done - bar.n)  # update() honours mininterval; refresh() would redraw every run
+            advance(bar, done)  # honours mininterval; 100% is printed once, by close()
 
     elif progress is False:
         callback = None

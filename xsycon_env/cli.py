@@ -138,6 +138,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
     from xsycon_env import validate
+    from xsycon_env.progress import advance
 
     cfg = _config(args.config, args.set)
     bar = None
@@ -147,7 +148,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         nonlocal bar
         if bar is None:
             bar = tqdm(total=total, unit="run", desc="validate", mininterval=1.0)
-        bar.update(done - bar.n)
+        advance(bar, done)
 
     try:
         rows = validate(

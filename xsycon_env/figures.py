@@ -309,6 +309,8 @@ def make_figures(
     """Every figure of the paper's results from a sweep CSV (and a reference to compare)."""
     from tqdm.auto import tqdm
 
+    from xsycon_env.progress import advance
+
     ours = read_runs(runs_csv)
     ref = read_runs(reference) if reference else None
     out = Path(out_dir)
@@ -329,7 +331,12 @@ def make_figures(
                     lambda k=k: throughput_vs_arrival(ours, ref, out, kappa=k),
                     lambda k=k: phase_stability(ours, ref, out, kappa=k),
                 ]
-    return [job() for job in tqdm(jobs, desc="figures", unit="figure")]
+    paths = []
+    with tqdm(total=len(jobs), desc="figures", unit="figure") as bar:
+        for job in jobs:
+            paths.append(job())
+            advance(bar, len(paths))
+    return paths
 
 
 def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1) -> Path:

@@ -196,6 +196,7 @@ def render_episode(
     far. Returns (path, frames written, interrupted)."""
     from tqdm.auto import tqdm
 
+    from xsycon_env.progress import advance
     from xsycon_env.xsycon_v0 import parallel_env
 
     for name, v in (("max_frames", max_frames), ("every", every), ("fps", fps)):
@@ -207,14 +208,14 @@ def render_episode(
     frames = [annotate(env.render(), label, 0)]
     tick, interrupted = 0, False
     with tqdm(total=max_frames, unit="frame", desc=f"render {label}", mininterval=0.5) as bar:
-        bar.update(1)
+        advance(bar, 1)
         try:
             while env.agents and len(frames) < max_frames:
                 obs, _, _, _, _ = env.step(act(obs))
                 tick += 1
                 if tick % every == 0 or not env.agents:
                     frames.append(annotate(env.render(), label, tick))
-                    bar.update(1)
+                    advance(bar, len(frames))
         except KeyboardInterrupt:
             interrupted = True
     env.close()
