@@ -57,12 +57,16 @@ __all__ = [
 
 __version__ = "0.1.0"
 
-# `gymnasium.make("xsycon/Carrier-v0")` needs the id registered. Registering imports
-# gymnasium (half a second), so do it here only when the caller already has gymnasium;
-# otherwise importing xsycon_env.single_agent (or using "xsycon_env:xsycon/Carrier-v0")
-# registers it.
-if "gymnasium" in __import__("sys").modules:
-    from xsycon_env import single_agent as _single_agent  # noqa: F401
+def _register_gymnasium_ids() -> None:
+    """Register ``xsycon/Carrier-v0`` so that ``gymnasium.make`` finds it after
+    ``import xsycon_env`` (the entry point is a string: nothing heavy is imported)."""
+    import gymnasium
+
+    if "xsycon/Carrier-v0" not in gymnasium.registry:
+        gymnasium.register("xsycon/Carrier-v0", entry_point="xsycon_env.single_agent:CarrierEnv")
+
+
+_register_gymnasium_ids()
 
 
 def config_path(name: str | os.PathLike[str]) -> Path:

@@ -1,7 +1,7 @@
 """One carrier as a single-agent Gymnasium env, among teammates driven by a policy.
 
-``gymnasium.make("xsycon/Carrier-v0", ...)`` after ``import xsycon_env`` (or
-``gymnasium.make("xsycon_env:xsycon/Carrier-v0")`` without it), or
+``gymnasium.make("xsycon/Carrier-v0", ...)`` after ``import xsycon_env`` (which
+registers the id), ``gymnasium.make("xsycon_env:xsycon/Carrier-v0")`` without it, or
 :func:`xsycon_env.single_agent_env`.
 """
 
@@ -122,10 +122,3 @@ class CarrierEnv(gymnasium.Env):
         return self._world
 
 
-def register() -> None:
-    """Register ``xsycon/Carrier-v0`` with Gymnasium (idempotent)."""
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(ENV_ID, entry_point="xsycon_env.single_agent:CarrierEnv")
-
-
-register()
