@@ -57,6 +57,7 @@ __all__ = [
 
 __version__ = "0.1.0"
 
+
 def _register_gymnasium_ids() -> None:
     """Register ``xsycon/Carrier-v0`` so that ``gymnasium.make`` finds it after
     ``import xsycon_env`` (the entry point is a string: nothing heavy is imported)."""

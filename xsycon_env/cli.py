@@ -83,9 +83,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from xsycon_env import find_config, run_sweep
 
     path = find_config(args.config)
-    report = run_sweep(
-        path, args.out, jobs=args.jobs, resume=args.resume, force=args.force, seeds=args.seeds, progress=True
-    )
+    if args.ray:
+        from xsycon_env.ray_sweep import run_sweep_on_ray
+
+        report = run_sweep_on_ray(
+            path, args.out, args.ray, resume=args.resume, force=args.force, seeds=args.seeds, num_cpus=args.jobs
+        )
+    else:
+        report = run_sweep(
+            path, args.out, jobs=args.jobs, resume=args.resume, force=args.force, seeds=args.seeds, progress=True
+        )
     if report.get("torn_rows_dropped"):
         print(f"dropped {report['torn_rows_dropped']} last row cut short by an earlier interruption; it is run again")
     print(
@@ -341,6 +348,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--jobs", type=whole(0), default=2, help=jobs_help)
     sp.add_argument("--resume", action="store_true", help="keep the rows already in --out and run only the rest")
     sp.add_argument("--force", action="store_true", help="overwrite --out even if it already holds rows")
+    sp.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run on Ray: 'local' (start an instance here, --jobs CPUs), 'auto' (the cluster this machine joined) "
+        "or a cluster address; needs pip install 'xsycon[ray]'",
+    )
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("validate", help="Welch's t against a BehaviorSpace reference table")
@@ -450,7 +463,18 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
-    except (ConfigError, SetupError, TableError, ValueError, TypeError, OSError, RuntimeError, MemoryError) as e:
+    except (
+        ConfigError,
+        SetupError,
+        TableError,
+        ValueError,
+        TypeError,
+        OSError,
+        RuntimeError,
+        MemoryError,
+        ImportError,
+        ConnectionError,
+    ) as e:
         if os.environ.get("XSYCON_DEBUG"):
             raise
         message = str(e) or type(e).__name__

@@ -120,5 +120,3 @@ class CarrierEnv(gymnasium.Env):
     @property
     def world(self) -> _core.World:
         return self._world
-
-

@@ -6,6 +6,7 @@ use crate::error::{Error, Result};
 use crate::runner::{run_parallel, RunTask};
 use crate::sim::Summary;
 use std::collections::{HashMap, HashSet};
+use std::sync::Arc;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
@@ -316,137 +317,233 @@ impl SweepSpec {
     }
 }
 
-/// Run a sweep, writing each row as its run finishes (flushed, so an interrupted sweep
-/// keeps every finished row). Beside `out` a fingerprint file records which sweep made
-/// it. `out` must not hold rows already unless `resume` (then its rows are kept, never
-/// rewritten, and their runs skipped; a different sweep's file is refused, and a last
-/// row cut short by an interruption is dropped and run again) or `force` (start over).
-/// Once every run is in, the file is rewritten in grid order (to a temporary file,
-/// then renamed), so the same sweep gives the same file whatever `jobs` is.
-/// `progress(done, total)` is called after each run and on idle; returning `Break`
-/// stops the sweep (as Ctrl-C does).
+/// Run a sweep on local threads, writing each row as its run finishes (flushed, so an
+/// interrupted sweep keeps every finished row); see [`SweepFile`] for what happens to an
+/// existing `out`, resumes and the final sort (the same for every executor: threads
+/// here, Ray tasks from Python). `progress(done, total)` is called after each run and
+/// on idle; returning `Break` stops the sweep (as Ctrl-C does).
 pub fn run_sweep(
     spec: &SweepSpec,
     opts: &SweepOptions,
     mut progress: impl FnMut(usize, usize) -> ControlFlow<()>,
 ) -> Result<SweepReport> {
-    let settings = spec.settings()?;
-    let columns = spec.columns();
-    let extra = spec.extra_keys();
-    let per = spec.seeds.len();
-    let total = settings.len() * per;
-    let index = RunIndex::new(spec, &settings, &extra);
-    let out = &opts.out;
-    let meta_path = fingerprint_path(out);
-    let description = spec.description()?;
-    let table_err = |m: String| Error::Table { path: out.display().to_string(), message: m };
-
-    let mut done = vec![false; total];
-    let mut report = SweepReport { total, ..Default::default() };
-    let existing = out.exists() && std::fs::metadata(out).map(|m| m.len() > 0).unwrap_or(false);
-    let append = existing && opts.resume && !opts.force;
-    if existing && !opts.resume && !opts.force {
-        return Err(table_err(
-            "already exists; pass --resume to finish it (keeping its rows) or --force to overwrite it".into(),
-        ));
-    }
-    if append {
-        match std::fs::read_to_string(&meta_path) {
-            Ok(previous) if previous == description => {}
-            Ok(previous) => {
-                return Err(table_err(format!(
-                    "cannot resume: it was made by a different sweep ({}); rerun with --force to start over",
-                    describe_difference(&previous, &description)
-                )))
-            }
-            Err(_) => {
-                return Err(table_err(format!(
-                    "cannot resume: {} is missing, so which sweep made this file is unknown; rerun with --force to start over",
-                    meta_path.display()
-                )))
-            }
-        }
-        let (rows, torn) = read_rows(out, &columns)?;
-        report.torn_rows_dropped = torn;
-        for (line, r) in rows.iter().enumerate() {
-            let k = index
-                .rank(r)
-                .ok_or_else(|| table_err(format!("cannot resume: row {} is not a run of this sweep", line + 2)))?;
-            if done[k] {
-                return Err(table_err(format!("cannot resume: row {} repeats an earlier run", line + 2)));
-            }
-            done[k] = true;
-            report.skipped += 1;
-        }
-    }
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    }
-    if !append {
-        write_atomically(&meta_path, description.as_bytes())?;
-    }
-    let file = if append {
-        std::fs::OpenOptions::new().append(true).open(out).map_err(|e| Error::io(out, e))?
-    } else {
-        std::fs::File::create(out).map_err(|e| Error::io(out, e))?
-    };
-    let mut writer = csv::WriterBuilder::new().has_headers(false).from_writer(std::io::BufWriter::new(file));
-    let csv_err = |e: csv::Error| Error::Table { path: out.display().to_string(), message: e.to_string() };
-    if !append {
-        writer.write_record(&columns).map_err(csv_err)?;
-        writer.flush().map_err(|e| Error::io(out, e))?;
-    }
-
-    let todo: Vec<usize> = (0..total).filter(|&i| !done[i]).collect();
-    drop(done);
-    let mut finished = report.skipped;
+    let plan = Arc::new(SweepPlan::new(spec)?);
+    let mut file = SweepFile::open(plan.clone(), opts)?;
+    let todo = file.todo().to_vec();
     let mut write_error: Option<Error> = None;
-    let task = |k: usize| {
-        let i = todo[k];
-        RunTask { config: &settings[i / per].config, seed: spec.seeds[i % per] }
-    };
+    let task = |k: usize| plan.task(todo[k]);
     let result = run_parallel(todo.len(), opts.jobs, task, |event| {
-        let Some((k, r)) = event else {
-            return progress(finished, total);
-        };
-        let (i, t) = (todo[k], task(k));
-        finished += 1;
-        match r {
-            Ok(summary) => {
-                let cells = row_cells(t.config, t.seed, &summary, &extra);
-                let w = writer
-                    .write_record(&cells)
-                    .map_err(csv_err)
-                    .and_then(|_| writer.flush().map_err(|e| Error::io(out, e)));
-                if let Err(e) = w {
-                    write_error = Some(e);
-                    return ControlFlow::Break(());
-                }
-                report.written += 1;
-            }
-            Err(e) => {
-                let s = &settings[i / per];
-                report.failures.push(format!("{} seed={}: {e}", describe(&spec.grid, &s.values), t.seed));
+        if let Some((k, r)) = event {
+            if let Err(e) = file.record(todo[k], r) {
+                write_error = Some(e);
+                return ControlFlow::Break(());
             }
         }
-        progress(finished, total)
+        progress(file.done(), file.total())
     });
-    drop(writer);
     if let Some(e) = write_error {
         return Err(e);
     }
-    match result {
-        Err(Error::Interrupted) => report.interrupted = true,
+    let interrupted = match result {
+        Err(Error::Interrupted) => true,
         Err(e) => return Err(e),
-        Ok(()) => {}
+        Ok(()) => false,
+    };
+    file.finish(interrupted)
+}
+
+/// The runs of a sweep: settings (configs) x seeds, run `i` being setting `i / seeds`
+/// with seed `seeds[i % seeds]`, in grid order.
+#[derive(Debug)]
+pub struct SweepPlan {
+    settings: Vec<Setting>,
+    seeds: Vec<u64>,
+    grid: Vec<(String, Vec<toml::Value>)>,
+    columns: Vec<String>,
+    extra: Vec<String>,
+    description: String,
+    index: RunIndex,
+}
+
+impl SweepPlan {
+    pub fn new(spec: &SweepSpec) -> Result<SweepPlan> {
+        let settings = spec.settings()?;
+        let extra = spec.extra_keys();
+        let index = RunIndex::new(spec, &settings, &extra);
+        Ok(SweepPlan {
+            columns: spec.columns(),
+            description: spec.description()?,
+            seeds: spec.seeds.clone(),
+            grid: spec.grid.clone(),
+            settings,
+            extra,
+            index,
+        })
     }
-    if !report.interrupted && report.failures.is_empty() {
-        sort_rows_into_grid_order(out, &columns, &index)?;
+
+    /// Number of runs.
+    pub fn total(&self) -> usize {
+        self.settings.len() * self.seeds.len()
     }
-    Ok(report)
+
+    /// Run `i`: its config and seed.
+    pub fn task(&self, i: usize) -> RunTask<'_> {
+        let per = self.seeds.len();
+        RunTask { config: &self.settings[i / per].config, seed: self.seeds[i % per] }
+    }
+
+    /// Run `i` described for a person: its swept values and seed.
+    pub fn describe(&self, i: usize) -> String {
+        self.describe_run(i)
+    }
+
+    /// The CSV header.
+    pub fn columns(&self) -> &[String] {
+        &self.columns
+    }
+
+    fn describe_run(&self, i: usize) -> String {
+        let per = self.seeds.len();
+        format!("{} seed={}", describe(&self.grid, &self.settings[i / per].values), self.seeds[i % per])
+    }
+}
+
+/// A sweep's output file while the sweep runs. Beside `out` a fingerprint file records
+/// which sweep made it. `out` must not hold rows already unless `resume` (then its rows
+/// are kept, never rewritten, and their runs skipped; a different sweep's file is
+/// refused, and a last row cut short by an interruption is dropped and run again) or
+/// `force` (start over). [`SweepFile::record`] appends a finished run's row (flushed);
+/// once every run is in, [`SweepFile::finish`] rewrites the file in grid order (to a
+/// temporary file, then renamed), so the same sweep gives the same file whatever ran it.
+pub struct SweepFile {
+    plan: Arc<SweepPlan>,
+    out: PathBuf,
+    writer: csv::Writer<std::io::BufWriter<std::fs::File>>,
+    todo: Vec<usize>,
+    recorded: Vec<bool>,
+    report: SweepReport,
+}
+
+impl SweepFile {
+    pub fn open(plan: Arc<SweepPlan>, opts: &SweepOptions) -> Result<SweepFile> {
+        let total = plan.total();
+        let columns = &plan.columns;
+        let out = &opts.out;
+        let meta_path = fingerprint_path(out);
+        let table_err = |m: String| Error::Table { path: out.display().to_string(), message: m };
+        let mut done = vec![false; total];
+        let mut report = SweepReport { total, ..Default::default() };
+        let existing = out.exists() && std::fs::metadata(out).map(|m| m.len() > 0).unwrap_or(false);
+        let append = existing && opts.resume && !opts.force;
+        if existing && !opts.resume && !opts.force {
+            return Err(table_err(
+                "already exists; pass --resume to finish it (keeping its rows) or --force to overwrite it".into(),
+            ));
+        }
+        if append {
+            match std::fs::read_to_string(&meta_path) {
+                Ok(previous) if previous == plan.description => {}
+                Ok(previous) => {
+                    return Err(table_err(format!(
+                        "cannot resume: it was made by a different sweep ({}); rerun with --force to start over",
+                        describe_difference(&previous, &plan.description)
+                    )))
+                }
+                Err(_) => {
+                    return Err(table_err(format!(
+                        "cannot resume: {} is missing, so which sweep made this file is unknown; rerun with --force to start over",
+                        meta_path.display()
+                    )))
+                }
+            }
+            let (rows, torn) = read_rows(out, columns)?;
+            report.torn_rows_dropped = torn;
+            for (line, r) in rows.iter().enumerate() {
+                let k = plan.index.rank(r).ok_or_else(|| {
+                    table_err(format!("cannot resume: row {} is not a run of this sweep", line + 2))
+                })?;
+                if done[k] {
+                    return Err(table_err(format!("cannot resume: row {} repeats an earlier run", line + 2)));
+                }
+                done[k] = true;
+                report.skipped += 1;
+            }
+        }
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        }
+        if !append {
+            write_atomically(&meta_path, plan.description.as_bytes())?;
+        }
+        let file = if append {
+            std::fs::OpenOptions::new().append(true).open(out).map_err(|e| Error::io(out, e))?
+        } else {
+            std::fs::File::create(out).map_err(|e| Error::io(out, e))?
+        };
+        let mut writer = csv::WriterBuilder::new().has_headers(false).from_writer(std::io::BufWriter::new(file));
+        if !append {
+            writer.write_record(columns).map_err(|e| csv_error(out, e))?;
+            writer.flush().map_err(|e| Error::io(out, e))?;
+        }
+        let todo: Vec<usize> = (0..total).filter(|&i| !done[i]).collect();
+        Ok(SweepFile { plan, out: out.clone(), writer, todo, recorded: done, report })
+    }
+
+    /// The runs still to do, in grid order.
+    pub fn todo(&self) -> &[usize] {
+        &self.todo
+    }
+
+    /// Runs recorded so far (kept from before, written, or failed).
+    pub fn done(&self) -> usize {
+        self.report.skipped + self.report.written + self.report.failures.len()
+    }
+
+    pub fn total(&self) -> usize {
+        self.report.total
+    }
+
+    /// Record run `i`'s result: its row, appended and flushed, or its failure. A run
+    /// recorded twice (a retried task that finished twice) is kept once.
+    pub fn record(&mut self, i: usize, result: Result<Summary>) -> Result<()> {
+        if i >= self.recorded.len() {
+            return Err(Error::Input(format!("run {i}: the sweep has {} runs", self.recorded.len())));
+        }
+        if self.recorded[i] {
+            return Ok(());
+        }
+        self.recorded[i] = true;
+        match result {
+            Ok(summary) => {
+                let t = self.plan.task(i);
+                let cells = row_cells(t.config, t.seed, &summary, &self.plan.extra);
+                self.writer.write_record(&cells).map_err(|e| csv_error(&self.out, e))?;
+                self.writer.flush().map_err(|e| Error::io(&self.out, e))?;
+                self.report.written += 1;
+            }
+            Err(e) => self.report.failures.push(format!("{}: {e}", self.plan.describe_run(i))),
+        }
+        Ok(())
+    }
+
+    /// Close the file; when every run is in, rewrite it in grid order.
+    pub fn finish(self, interrupted: bool) -> Result<SweepReport> {
+        let SweepFile { plan, out, writer, mut report, recorded, .. } = self;
+        drop(writer);
+        report.interrupted = interrupted;
+        if !interrupted && report.failures.is_empty() && recorded.iter().all(|&r| r) {
+            sort_rows_into_grid_order(&out, &plan.columns, &plan.index)?;
+        }
+        Ok(report)
+    }
+}
+
+fn csv_error(path: &Path, e: csv::Error) -> Error {
+    Error::Table { path: path.display().to_string(), message: e.to_string() }
 }
 
 /// Which run of the sweep a row is: (setting, seed) from its key cells.
+#[derive(Debug)]
 struct RunIndex {
     setting_of: HashMap<String, usize>,
     seed_of: HashMap<u64, usize>,

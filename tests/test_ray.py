@@ -1,0 +1,192 @@
+"""Sweeps on a real Ray cluster, started by the tests on 127.0.0.1 and torn down by the
+pids they started: the file equals the threaded sweep's byte for byte, a killed worker
+costs nothing, Ctrl-C keeps the rows and a resume (on threads) finishes the same file."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("ray")
+pytestmark = pytest.mark.ray
+
+CLI = [sys.executable, "-m", "xsycon_env.cli"]
+
+
+def sweep_file(tmp_path: Path, max_ticks: int, seeds: int) -> Path:
+    p = tmp_path / "s.toml"
+    p.write_text(
+        f"max_ticks = {max_ticks}\nde_quota = 0\n[sweep]\nseeds = {seeds}\n[sweep.grid]\n"
+        "num_carriers = [10, 25]\nkappa = [0.5, 1.6]\n"
+    )
+    return p
+
+
+def threaded(spec: Path, tmp_path: Path) -> bytes:
+    out = tmp_path / "threads.csv"
+    subprocess.run([*CLI, "sweep", str(spec), "--out", str(out), "--jobs", "2"], check=True, capture_output=True)
+    return out.read_bytes()
+
+
+def test_ray_local_sweep_equals_the_threaded_one(tmp_path):
+    spec = sweep_file(tmp_path, 300, 4)
+    out = tmp_path / "ray.csv"
+    r = subprocess.run(
+        [*CLI, "sweep", str(spec), "--out", str(out), "--ray", "local", "--jobs", "2"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "on Ray (2 CPUs)" in r.stderr and "16 runs written" in r.stdout
+    assert out.read_bytes() == threaded(spec, tmp_path)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A Ray head node on 127.0.0.1 with 2 CPUs, in the foreground (`--block`) so that
+    the test owns its pid; stopped by that pid (its process group) at the end."""
+    import shutil
+    import tempfile
+
+    port = free_port()
+    # A short folder: Ray's unix socket paths live under it (at most 107 characters).
+    temp = tempfile.mkdtemp(prefix="xsr", dir="/tmp")
+    head = subprocess.Popen(
+        [
+            "ray",
+            "start",
+            "--head",
+            "--block",
+            "--node-ip-address=127.0.0.1",
+            f"--port={port}",
+            "--num-cpus=2",
+            "--include-dashboard=false",
+            "--disable-usage-stats",
+            f"--temp-dir={temp}",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+        executable=str(Path(sys.executable).with_name("ray")),
+    )
+    address = f"127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 90
+        while True:
+            probe = subprocess.run(
+                [
+                    sys.executable,
+                    "-c",
+                    f"import ray; ray.init(address='{address}', log_to_driver=False); ray.shutdown()",
+                ],
+                capture_output=True,
+                timeout=90,
+            )
+            if probe.returncode == 0:
+                break
+            assert head.poll() is None and time.monotonic() < deadline, "the Ray head did not come up"
+            time.sleep(1)
+        yield address, head.pid
+    finally:
+        os.killpg(head.pid, signal.SIGTERM)
+        try:
+            head.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
+            head.wait(timeout=30)
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def descendants(pid: int) -> set[int]:
+    """Every process started, directly or not, by ``pid`` (read from /proc)."""
+    children: dict[int, list[int]] = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                ppid = int(Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(d))
+    out, todo = set(), [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            if c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+def worker_pids(head_pid: int) -> list[int]:
+    """Pids of the Ray workers of our cluster (descendants of the head we started) that
+    are running a batch of runs."""
+    pids = []
+    for pid in descendants(head_pid):
+        try:
+            title = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if "_run_batch" in title:
+            pids.append(pid)
+    return pids
+
+
+def test_a_killed_worker_is_retried_and_loses_nothing(cluster, tmp_path):
+    address, head_pid = cluster
+    spec = sweep_file(tmp_path, 3000, 8)
+    out = tmp_path / "ray.csv"
+    sweep = subprocess.Popen(
+        [*CLI, "sweep", str(spec), "--out", str(out), "--ray", address],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    killed = None
+    deadline = time.monotonic() + 120
+    while killed is None and time.monotonic() < deadline and sweep.poll() is None:
+        pids = worker_pids(head_pid)
+        if pids:
+            killed = pids[0]
+            os.kill(killed, signal.SIGKILL)
+        time.sleep(0.2)
+    stdout, stderr = sweep.communicate(timeout=600)
+    assert killed is not None, "saw a worker to kill"
+    assert sweep.returncode == 0, stderr
+    assert "32 runs written" in stdout
+    assert out.read_bytes() == threaded(spec, tmp_path)
+
+
+def test_ctrl_c_on_ray_keeps_rows_and_threads_finish_the_same_file(tmp_path):
+    spec = sweep_file(tmp_path, 4000, 12)
+    out = tmp_path / "ray.csv"
+    p = subprocess.Popen(
+        [*CLI, "sweep", str(spec), "--out", str(out), "--ray", "local", "--jobs", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and (not out.exists() or len(out.read_text().splitlines()) < 4):
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    _, stderr = p.communicate(timeout=60)
+    assert p.returncode == 130, stderr
+    assert "--resume" in stderr.strip().splitlines()[-1]
+    kept = len(out.read_text().splitlines()) - 1
+    assert 3 <= kept < 48
+    r = subprocess.run([*CLI, "sweep", str(spec), "--out", str(out), "--resume"], capture_output=True, text=True)
+    assert r.returncode == 0 and f"{kept} kept from before" in r.stdout, r.stdout + r.stderr
+    assert out.read_bytes() == threaded(spec, tmp_path)
