@@ -49,6 +49,36 @@ def test_ray_local_sweep_equals_the_threaded_one(tmp_path):
     assert out.read_bytes() == threaded(spec, tmp_path)
 
 
+def test_an_address_where_no_cluster_answers_is_one_line_at_once(tmp_path):
+    spec = sweep_file(tmp_path, 100, 1)
+    port = free_port()  # nothing listens there
+    t0 = time.monotonic()
+    r = subprocess.run(
+        [*CLI, "sweep", str(spec), "--out", str(tmp_path / "x.csv"), "--ray", f"127.0.0.1:{port}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2 and time.monotonic() - t0 < 30, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no Ray head node answers" in lines[0], r.stderr
+
+
+def test_auto_without_a_cluster_is_one_line_and_leaves_no_file(tmp_path):
+    spec = sweep_file(tmp_path, 100, 1)
+    out = tmp_path / "x.csv"
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    r = subprocess.run(
+        [*CLI, "sweep", str(spec), "--out", str(out), "--ray", "auto"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not out.exists(), "a failed connection leaves no file behind"
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -139,6 +139,7 @@ class VecWorlds:
     def snapshot(self, world: int) -> World: ...
     def summary(self, world: int) -> dict[str, float]: ...
 
+@final
 class SweepRun:
     def __new__(
         cls,

@@ -12,9 +12,9 @@ file is byte-identical to ``xsycon sweep FILE --jobs N`` of the same sweep.
     xsycon sweep configs/paper_sweep.toml --out runs.csv --ray 10.0.0.5:6379
 
 A task whose worker dies is retried by Ray (``max_retries``); a run that still fails is
-recorded as a failure (its row missing, the rest kept). Ctrl-C cancels the tasks in
-flight and keeps every row already written; ``--resume`` finishes the file, on Ray or
-on threads.
+recorded as a failure (its row missing, the rest kept). Ctrl-C stops submitting, drops
+the batches in flight and keeps every row already written; ``--resume`` finishes the
+file, on Ray or on threads.
 """
 
 from __future__ import annotations
@@ -45,6 +45,8 @@ def connect(address: str, num_cpus: int | None = None) -> bool:
     """Connect to Ray: ``local`` starts an instance in this process (``num_cpus`` CPUs,
     on 127.0.0.1), ``auto`` joins the cluster this machine is part of, anything else is
     a cluster address. Returns whether this call started Ray (and so should stop it)."""
+    # No usage reports leave this machine unless the user asked for them.
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     import ray
 
     if ray.is_initialized():
@@ -52,8 +54,24 @@ def connect(address: str, num_cpus: int | None = None) -> bool:
     quiet = {"log_to_driver": False, "configure_logging": False, "include_dashboard": False}
     if address == "local":
         ray.init(num_cpus=num_cpus, _node_ip_address="127.0.0.1", **quiet)
-    else:
+        return True
+    if address != "auto":
+        host, _, port = address.rpartition(":")
+        if not host or not port.isdigit():
+            raise ValueError(f"--ray {address}: expected local, auto or HOST:PORT of a Ray head node")
+        # Ray retries a dead address for minutes: ask the port first, briefly.
+        import socket
+
+        try:
+            socket.create_connection((host, int(port)), timeout=3).close()
+        except OSError as e:
+            raise ConnectionError(f"--ray {address}: no Ray head node answers there ({e.strerror or e})") from None
+        if host in ("127.0.0.1", "localhost"):
+            quiet["_node_ip_address"] = "127.0.0.1"  # a cluster on this machine: stay on loopback
+    try:
         ray.init(address=address, **quiet)
+    except ConnectionError as e:
+        raise ConnectionError(f"--ray {address}: {str(e).splitlines()[0]}") from None
     return True
 
 
@@ -77,12 +95,16 @@ def run_sweep_on_ray(
         raise ImportError("sweeps on Ray need Ray, an optional extra: pip install 'xsycon[ray]'") from e
     from xsycon_env import _core
 
-    run = _core.SweepRun(Path(path), Path(out), resume, force, seeds)
-    todo = run.todo()
+    _core.sweep_columns(Path(path))  # a bad sweep file fails before Ray starts
     started = connect(address, num_cpus)
     interrupted = False
     bar = None
+    run = None
+    pending: dict[Any, list[int]] = {}
     try:
+        # Opened once Ray is up, so a failed connection leaves no file behind.
+        run = _core.SweepRun(Path(path), Path(out), resume, force, seeds)
+        todo = run.todo()
         cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
         # Batches large enough to amortise a task's overhead, small enough that every CPU
         # has several and that Ctrl-C or a lost worker costs little.
@@ -97,7 +119,6 @@ def run_sweep_on_ray(
             bar = tqdm(
                 total=run.total, initial=run.done, unit="run", desc=f"sweep {Path(path).name} on Ray ({cpus} CPUs)"
             )
-        pending: dict[Any, list[int]] = {}
         next_batch, t0 = 0, time.monotonic()
         while next_batch < len(batches) or pending:
             while next_batch < len(batches) and len(pending) < 2 * cpus:
@@ -119,13 +140,21 @@ def run_sweep_on_ray(
                 advance(bar, run.done)
                 bar.set_postfix_str(f"{(run.done - bar.initial) / max(time.monotonic() - t0, 1e-9):.0f} runs/s", False)
     except KeyboardInterrupt:
+        if run is None:
+            if started:
+                ray.shutdown()
+            raise
+        # The batches in flight are dropped, not cancelled: Ray 2.61 can abort the driver
+        # when a cancelled task completes at the same moment. A local instance stops with
+        # us; on a cluster those few batches finish and their results are discarded.
         interrupted = True
-        for ref in list(pending):
-            ray.cancel(ref, force=True)
-    finally:
-        if bar is not None:
-            bar.close()
-        report = run.finish(interrupted)
+    except BaseException:
         if started:
             ray.shutdown()
+        raise
+    if bar is not None:
+        bar.close()
+    report = run.finish(interrupted)
+    if started:
+        ray.shutdown()
     return report

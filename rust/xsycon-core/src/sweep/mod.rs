@@ -6,9 +6,9 @@ use crate::error::{Error, Result};
 use crate::runner::{run_parallel, RunTask};
 use crate::sim::Summary;
 use std::collections::{HashMap, HashSet};
-use std::sync::Arc;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// The parameter columns every sweep CSV starts with.
 pub const PARAM_COLUMNS: [&str; 4] = ["num_carriers", "p_new_de", "hazard", "kappa"];
@@ -433,7 +433,9 @@ impl SweepFile {
         let table_err = |m: String| Error::Table { path: out.display().to_string(), message: m };
         let mut done = vec![false; total];
         let mut report = SweepReport { total, ..Default::default() };
-        let existing = out.exists() && std::fs::metadata(out).map(|m| m.len() > 0).unwrap_or(false);
+        // A file "holds rows" past its header line; a header alone (a sweep stopped before
+        // its first run finished) is nothing to keep.
+        let existing = holds_rows(out);
         let append = existing && opts.resume && !opts.force;
         if existing && !opts.resume && !opts.force {
             return Err(table_err(
@@ -459,9 +461,10 @@ impl SweepFile {
             let (rows, torn) = read_rows(out, columns)?;
             report.torn_rows_dropped = torn;
             for (line, r) in rows.iter().enumerate() {
-                let k = plan.index.rank(r).ok_or_else(|| {
-                    table_err(format!("cannot resume: row {} is not a run of this sweep", line + 2))
-                })?;
+                let k = plan
+                    .index
+                    .rank(r)
+                    .ok_or_else(|| table_err(format!("cannot resume: row {} is not a run of this sweep", line + 2)))?;
                 if done[k] {
                     return Err(table_err(format!("cannot resume: row {} repeats an earlier run", line + 2)));
                 }
@@ -535,6 +538,16 @@ impl SweepFile {
             sort_rows_into_grid_order(&out, &plan.columns, &plan.index)?;
         }
         Ok(report)
+    }
+}
+
+fn holds_rows(path: &Path) -> bool {
+    use std::io::BufRead;
+    match std::fs::File::open(path) {
+        Ok(f) => {
+            std::io::BufReader::new(f).lines().take(2).filter(|l| l.as_ref().is_ok_and(|l| !l.is_empty())).count() >= 2
+        }
+        Err(_) => false,
     }
 }
 
@@ -722,6 +735,15 @@ mod tests {
         let r = run(&spec, &out, false, true).unwrap();
         assert_eq!((r.skipped, r.written), (0, 6));
         assert_eq!(std::fs::read(&out).unwrap(), before, "same sweep, same bytes");
+    }
+
+    #[test]
+    fn a_header_alone_is_nothing_to_keep() {
+        let (spec, out) = sweep_dir("header", "");
+        let columns = SweepSpec::load(&spec).unwrap().columns().join(",");
+        std::fs::write(&out, format!("{columns}\n")).unwrap();
+        let r = run(&spec, &out, false, false).unwrap();
+        assert_eq!(r.written, 6, "overwritten without --force: it held no rows");
     }
 
     #[test]
