@@ -11,10 +11,10 @@ from pettingzoo import AECEnv
 
 from xsycon_env import _core
 from xsycon_env.config import resolve_config
-from xsycon_env.xsycon_v0 import check_action, observation_bounds, state_space, with_turns
+from xsycon_env.xsycon_v0 import WorldViews, check_action, observation_bounds, state_space, with_turns
 
 
-class XSyconAECEnv(AECEnv):
+class XSyconAECEnv(WorldViews, AECEnv):
     """``xsycon_v0`` with carriers acting one at a time, as in the reference model.
 
     Everything is as in :class:`xsycon_env.xsycon_v0.XSyconParallelEnv` (observation,
@@ -148,35 +148,3 @@ class XSyconAECEnv(AECEnv):
         self._accumulate_rewards()
         if self.render_mode == "human":
             self.render()
-
-    def state(self) -> np.ndarray:
-        """Global view, as :meth:`XSyconParallelEnv.state`."""
-        self._world.state(self._state)
-        return self._state.copy()
-
-    @property
-    def world(self) -> _core.World:
-        """The underlying world (read-only views of fields, carriers and demands)."""
-        return self._world
-
-    def render(self, mode: str | None = None) -> np.ndarray | None:
-        """As :meth:`XSyconParallelEnv.render` (``mode`` is accepted and ignored)."""
-        if self.render_mode is None:
-            import gymnasium
-
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
-            return None
-        from xsycon_env import render
-
-        frame = render.frame(self._world)
-        if self.render_mode == "rgb_array":
-            return frame
-        if self._viewer is None:
-            self._viewer = render.Window(frame.shape, fps=self.metadata["render_fps"])
-        self._viewer.show(frame)
-        return None
-
-    def close(self) -> None:
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None

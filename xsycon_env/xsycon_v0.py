@@ -82,7 +82,54 @@ def with_turns(config: _core.Config, turns: str | None) -> _core.Config:
     return config.replace(env={"turns": turns})
 
 
-class XSyconParallelEnv(ParallelEnv):
+class WorldViews:
+    """What both the ParallelEnv and the AEC env show of their world: the global state,
+    the world itself, rendering and closing. Needs ``_world``, ``_state``, ``_viewer``,
+    ``render_mode`` and ``metadata``."""
+
+    _world: _core.World
+    _state: np.ndarray
+    _viewer: Any
+    render_mode: str | None
+    metadata: dict[str, Any]
+
+    def state(self) -> np.ndarray:
+        """Global view: channels phi_de, phi_hz, blocked, carriers, demand_remaining,
+        demand_beacon, each (world_height, world_width), row 0 = min_pycor."""
+        self._world.state(self._state)
+        return self._state.copy()
+
+    @property
+    def world(self) -> _core.World:
+        """The underlying world (read-only views of fields, carriers and demands)."""
+        return self._world
+
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """A frame of the world (``rgb_array``) or a window (``human``), as
+        ``render_mode`` says. ``mode`` is accepted for old callers (RLlib passes one) and
+        ignored: the render mode is fixed at construction, as Gymnasium prescribes."""
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from xsycon_env import render
+
+        frame = render.frame(self._world)
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._viewer is None:
+            self._viewer = render.Window(frame.shape, fps=self.metadata["render_fps"])
+        self._viewer.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+
+class XSyconParallelEnv(WorldViews, ParallelEnv):
     """Communication-free swarm response: carriers climb diffusing demand and hazard fields.
 
     ## Description
@@ -275,41 +322,6 @@ class XSyconParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
-
-    def state(self) -> np.ndarray:
-        """Global view: channels phi_de, phi_hz, blocked, carriers, demand_remaining,
-        demand_beacon, each (world_height, world_width), row 0 = min_pycor."""
-        self._world.state(self._state)
-        return self._state.copy()
-
-    @property
-    def world(self) -> _core.World:
-        """The underlying world (read-only views of fields, carriers and demands)."""
-        return self._world
-
-    def render(self, mode: str | None = None) -> np.ndarray | None:
-        """A frame of the world (``rgb_array``) or a window (``human``), as
-        ``render_mode`` says. ``mode`` is accepted for old callers (RLlib passes one) and
-        ignored: the render mode is fixed at construction, as Gymnasium prescribes."""
-        if self.render_mode is None:
-            import gymnasium
-
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
-            return None
-        from xsycon_env import render
-
-        frame = render.frame(self._world)
-        if self.render_mode == "rgb_array":
-            return frame
-        if self._viewer is None:
-            self._viewer = render.Window(frame.shape, fps=self.metadata["render_fps"])
-        self._viewer.show(frame)
-        return None
-
-    def close(self) -> None:
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
 
     def __deepcopy__(self, memo: dict[int, Any]) -> XSyconParallelEnv:
         """A full copy mid-episode: world state, RNG streams, agents and buffers, so the

@@ -38,12 +38,7 @@ fn quiet(carriers: u32) -> Simulation {
 }
 
 fn place(sim: &mut Simulation, i: usize, x: f64, y: f64, heading: f64) {
-    let (x, y) = sim.torus.wrap_point(x, y);
-    sim.fleet.unlink(i);
-    let (hx, hy) = heading.to_radians().sin_cos();
-    sim.fleet.carriers[i] = Carrier { x, y, hx, hy, energy: sim.fleet.carriers[i].energy };
-    let p = sim.torus.patch_of(x, y);
-    sim.fleet.link(i, p);
+    sim.place_for_test(i, x, y, heading);
 }
 
 /// Park carriers far from the action (spread along y = -12).
