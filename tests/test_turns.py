@@ -7,7 +7,6 @@ import pytest
 from pettingzoo.test import api_test, seed_test
 
 import xsycon_env as xs
-from baselines import GreedyPolicy
 from xsycon_env.xsycon_aec import XSyconAECEnv
 
 SHORT = {"max_ticks": 40, "num_carriers": 6}
@@ -49,9 +48,11 @@ def test_rewards_arrive_at_the_ticks_last_turn():
         env.step(1)
         if (turn + 1) % c:
             assert set(env.rewards.values()) == {0}, turn
-    # At a carrier's turn, last() gives what it gathered since it last acted.
+    # Right after a tick's last turn every carrier has acted once since its reward was
+    # reset, so last() at the next carrier's turn gives exactly its reward for that tick.
     _, cumulative, *_ = env.last()
-    assert cumulative == pytest.approx(env._cumulative_rewards[env.agent_selection])
+    assert cumulative == pytest.approx(env.rewards[env.agent_selection])
+    assert any(v != 0 for v in env.rewards.values()), "the energy cost makes some reward non-zero"
 
 
 def test_vecenv_turns_equal_aec_envs():
@@ -82,8 +83,7 @@ def test_greedy_in_turns_finishes_episodes_through_eval(tmp_path):
     cfg = xs.load_config(max_ticks=200)
     rows = run_episodes(cfg, "greedy", 3, 5, progress=False, turns="sequential")
     assert len(rows) == 3 and all(r["ticks"] == 200 for r in rows)
-    pol = GreedyPolicy(cfg, 1)
-    assert pol(np.zeros((2, 21), np.float32)).shape == (2,)
+    assert all(r["spawned"] > 0 and r["served"] > 0 for r in rows), "greedy serves in the paper's turn order"
 
 
 def test_whole_tick_faces_refuse_the_sequential_mode():

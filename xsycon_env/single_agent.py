@@ -19,8 +19,6 @@ from xsycon_env import _core
 from xsycon_env.config import resolve_config
 from xsycon_env.xsycon_v0 import observation_bounds
 
-ENV_ID = "xsycon/Carrier-v0"
-
 #: A teammates' policy: from the (C, observation_size) observations of all carriers to
 #: C actions (the learner's entry is ignored), e.g. a baselines policy object.
 Teammates = Callable[[np.ndarray], np.ndarray]
