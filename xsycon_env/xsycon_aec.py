@@ -6,15 +6,14 @@ import os
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from pettingzoo import AECEnv
 
 from xsycon_env import _core
 from xsycon_env.config import resolve_config
-from xsycon_env.xsycon_v0 import WorldViews, check_action, observation_bounds, state_space, with_turns
+from xsycon_env.xsycon_v0 import SwarmEnvBase, check_action, with_turns
 
 
-class XSyconAECEnv(WorldViews, AECEnv):
+class XSyconAECEnv(SwarmEnvBase, AECEnv):
     """``xsycon_v0`` with carriers acting one at a time, as in the reference model.
 
     Everything is as in :class:`xsycon_env.xsycon_v0.XSyconParallelEnv` (observation,
@@ -68,48 +67,11 @@ class XSyconAECEnv(WorldViews, AECEnv):
         **overrides: Any,
     ) -> None:
         super().__init__()
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}"
-            )
-        self.config = with_turns(resolve_config(config, overrides), "sequential")
-        self.render_mode = render_mode
-        n = int(self.config.num_carriers)
-        self.possible_agents = [f"carrier_{i}" for i in range(n)]
-        self.agents = []
-        self._index = {a: i for i, a in enumerate(self.possible_agents)}
-        self._world = _core.World(self.config, 0)
-        self._obs = np.zeros(self.config.observation_size, dtype=np.float32)
-        self._all_obs = np.zeros((n, self.config.observation_size), dtype=np.float32)  # reset writes every row
-        self._rewards = np.zeros(n, dtype=np.float32)
-        low, high = observation_bounds(self.config)
-        self._observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._action_space = spaces.Discrete(_core.NUM_ACTIONS)
-        self.state_space = state_space(self.config)
-        self._state = np.zeros(self.state_space.shape, dtype=np.float32)
-        self._seeded = False
-        self._viewer: Any = None
-
-    def observation_space(self, agent: str) -> spaces.Box:
-        self._check_agent(agent)
-        return self._observation_space
-
-    def action_space(self, agent: str) -> spaces.Discrete:
-        self._check_agent(agent)
-        return self._action_space
-
-    def _check_agent(self, agent: str) -> None:
-        if agent not in self._index:
-            raise KeyError(f"unknown agent {agent!r}; agents are carrier_0 .. carrier_{len(self._index) - 1}")
+        self._init_swarm(with_turns(resolve_config(config, overrides), "sequential"), render_mode)
+        self._turn_obs = np.zeros(self.config.observation_size, dtype=np.float32)
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> None:
-        if seed is None and not self._seeded:
-            seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
-        if seed is not None:
-            self._world.reset(self._all_obs, seed)
-            self._seeded = True
-        else:
-            self._world.reset(self._all_obs)
+        self._reset_world(seed)
         self.agents = self.possible_agents[:]
         self.rewards = dict.fromkeys(self.agents, 0.0)
         self._cumulative_rewards = dict.fromkeys(self.agents, 0.0)
@@ -122,8 +84,8 @@ class XSyconAECEnv(WorldViews, AECEnv):
 
     def observe(self, agent: str) -> np.ndarray:
         self._check_agent(agent)
-        self._world.observe(self._index[agent], self._obs)
-        return self._obs.copy()
+        self._world.observe(self._index[agent], self._turn_obs)
+        return self._turn_obs.copy()
 
     def step(self, action: Any) -> None:
         agent = self.agent_selection

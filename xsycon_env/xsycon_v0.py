@@ -82,16 +82,58 @@ def with_turns(config: _core.Config, turns: str | None) -> _core.Config:
     return config.replace(env={"turns": turns})
 
 
-class WorldViews:
-    """What both the ParallelEnv and the AEC env show of their world: the global state,
-    the world itself, rendering and closing. Needs ``_world``, ``_state``, ``_viewer``,
-    ``render_mode`` and ``metadata``."""
+class SwarmEnvBase:
+    """What the ParallelEnv and the AEC env share: construction from a config (agents,
+    world, reward buffer, spaces, state), the cached per-agent spaces, the seeded reset
+    of the world, and what they show of it (state, world, rendering, closing)."""
 
-    _world: _core.World
-    _state: np.ndarray
-    _viewer: Any
-    render_mode: str | None
     metadata: dict[str, Any]
+
+    def _init_swarm(self, config: _core.Config, render_mode: str | None) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
+        self.config = config
+        self.render_mode = render_mode
+        n = int(config.num_carriers)
+        self.possible_agents = [f"carrier_{i}" for i in range(n)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._world = _core.World(config, 0)
+        self._obs = np.zeros((n, config.observation_size), dtype=np.float32)
+        self._rewards = np.zeros(n, dtype=np.float32)
+        self._seeded = False
+        low, high = observation_bounds(config)
+        self._observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._action_space = spaces.Discrete(_core.NUM_ACTIONS)
+        self.state_space = state_space(config)
+        self._state = np.zeros(self.state_space.shape, dtype=np.float32)
+        self._viewer: Any = None
+
+    # Spaces: one object each, returned for every agent.
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._observation_space
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        self._check_agent(agent)
+        return self._action_space
+
+    def _check_agent(self, agent: str) -> None:
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; agents are carrier_0 .. carrier_{len(self._index) - 1}")
+
+    def _reset_world(self, seed: int | None) -> None:
+        """Reset the world into ``_obs``: with ``seed``, or a fresh random one the first
+        time, then the next seed of the chain (the binding checks seeds, named errors)."""
+        if seed is None and not self._seeded:
+            seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+        if seed is not None:
+            self._world.reset(self._obs, seed)
+            self._seeded = True
+        else:
+            self._world.reset(self._obs)
 
     def state(self) -> np.ndarray:
         """Global view: channels phi_de, phi_hz, blocked, carriers, demand_remaining,
@@ -129,7 +171,7 @@ class WorldViews:
             self._viewer = None
 
 
-class XSyconParallelEnv(WorldViews, ParallelEnv):
+class XSyconParallelEnv(SwarmEnvBase, ParallelEnv):
     """Communication-free swarm response: carriers climb diffusing demand and hazard fields.
 
     ## Description
@@ -224,57 +266,19 @@ class XSyconParallelEnv(WorldViews, ParallelEnv):
         render_mode: str | None = None,
         **overrides: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}"
-            )
-        self.config = resolve_config(config, overrides)
-        if self.config.env["turns"] != "simultaneous":
+        cfg = resolve_config(config, overrides)
+        if cfg.env["turns"] != "simultaneous":
             raise ValueError(
                 'env.turns: the ParallelEnv decides for every carrier at once (turns = "simultaneous"); '
                 'for the paper\'s turn order use the AEC env: xsycon_env.env(turns="sequential")'
             )
-        self.render_mode = render_mode
-        n = int(self.config.num_carriers)
-        self.possible_agents = [f"carrier_{i}" for i in range(n)]
-        self.agents: list[str] = []
-        self._index = {a: i for i, a in enumerate(self.possible_agents)}
-        self._world = _core.World(self.config, 0)
-        self._obs = np.zeros((n, self.config.observation_size), dtype=np.float32)
-        self._rewards = np.zeros(n, dtype=np.float32)
-        self._actions = np.zeros(n, dtype=np.int64)
-        self._seeded = False
-        low, high = observation_bounds(self.config)
-        self._observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._action_space = spaces.Discrete(_core.NUM_ACTIONS)
-        self.state_space = state_space(self.config)
-        self._state = np.zeros(self.state_space.shape, dtype=np.float32)
-        self._viewer: Any = None
-
-    # Spaces: one object each, returned for every agent.
-    def observation_space(self, agent: str) -> spaces.Box:
-        self._check_agent(agent)
-        return self._observation_space
-
-    def action_space(self, agent: str) -> spaces.Discrete:
-        self._check_agent(agent)
-        return self._action_space
-
-    def _check_agent(self, agent: str) -> None:
-        if agent not in self._index:
-            raise KeyError(f"unknown agent {agent!r}; agents are carrier_0 .. carrier_{len(self._index) - 1}")
+        self._init_swarm(cfg, render_mode)
+        self._actions = np.zeros(len(self.possible_agents), dtype=np.int64)
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
-        if seed is None and not self._seeded:
-            seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
-        if seed is not None:
-            # The binding checks the seed (an integer from 0 to 2**64 - 1, named errors).
-            self._world.reset(self._obs, seed)
-            self._seeded = True
-        else:
-            self._world.reset(self._obs)
+        self._reset_world(seed)
         self.agents = self.possible_agents[:]
         obs = self._obs.copy()
         observations = {a: obs[i] for i, a in enumerate(self.agents)}

@@ -138,22 +138,10 @@ impl EnvWorld {
     /// end the world is left as it ended (call [`EnvWorld::reset`]).
     pub fn step(&mut self, actions: &[i64], rewards: &mut [f32]) -> Result<StepEnd> {
         let c = self.actions.len();
-        if actions.len() != c || rewards.len() != c {
-            return Err(Error::Input(format!(
-                "expected {c} actions and {c} reward slots (one per carrier), got {} and {}",
-                actions.len(),
-                rewards.len()
-            )));
+        if actions.len() != c {
+            return Err(Error::Input(format!("expected {c} actions (one per carrier), got {}", actions.len())));
         }
-        if self.sim.ended().is_some() {
-            return Err(Error::Input("step() after the episode ended; call reset() first".into()));
-        }
-        if self.sim.config().env.turns == Turns::Sequential {
-            return Err(Error::Input(
-                "this world takes turns (env.turns = \"sequential\"): one carrier's action at a time, with turn()"
-                    .into(),
-            ));
-        }
+        self.check_whole_tick(rewards)?;
         for (i, (&a, slot)) in actions.iter().zip(self.actions.iter_mut()).enumerate() {
             *slot = Action::from_index(a)
                 .ok_or_else(|| Error::Input(format!("carrier {i}: action {a} is not {}", Action::EXPECTED)))?;
@@ -166,6 +154,16 @@ impl EnvWorld {
     /// built-in greedy controller, at its turn in the tick's random order (the single-agent
     /// view among greedy teammates). Rewards and the end as in [`EnvWorld::step`].
     pub fn step_among_greedy(&mut self, carrier: usize, action: i64, rewards: &mut [f32]) -> Result<StepEnd> {
+        self.check_whole_tick(rewards)?;
+        let a = Action::from_index(action)
+            .ok_or_else(|| Error::Input(format!("carrier {carrier}: action {action} is not {}", Action::EXPECTED)))?;
+        self.sim.move_greedy_except(carrier, a)?;
+        Ok(self.finish_step(rewards))
+    }
+
+    /// What a whole-tick step needs: one reward slot per carrier, an episode still
+    /// running, and the simultaneous mode (a sequential world takes turns).
+    fn check_whole_tick(&self, rewards: &[f32]) -> Result<()> {
         let c = self.actions.len();
         if rewards.len() != c {
             return Err(Error::Input(format!("expected {c} reward slots (one per carrier), got {}", rewards.len())));
@@ -173,10 +171,13 @@ impl EnvWorld {
         if self.sim.ended().is_some() {
             return Err(Error::Input("step() after the episode ended; call reset() first".into()));
         }
-        let a = Action::from_index(action)
-            .ok_or_else(|| Error::Input(format!("carrier {carrier}: action {action} is not {}", Action::EXPECTED)))?;
-        self.sim.move_greedy_except(carrier, a)?;
-        Ok(self.finish_step(rewards))
+        if self.sim.config().env.turns == Turns::Sequential {
+            return Err(Error::Input(
+                "this world takes turns (env.turns = \"sequential\"): one carrier's action at a time, with turn()"
+                    .into(),
+            ));
+        }
+        Ok(())
     }
 
     /// After the moves: service, statistics, rewards, and the next tick's updates (or the end).
