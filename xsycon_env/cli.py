@@ -238,7 +238,8 @@ def cmd_render(args: argparse.Namespace) -> int:
 def cmd_snapshot(args: argparse.Namespace) -> int:
     from xsycon_env.figures import snapshot
 
-    path = snapshot(_config(args.config, args.set), args.tick, args.out, seed=args.seed)
+    title = Path(args.config).stem if args.config else "paper defaults"
+    path = snapshot(_config(args.config, args.set), args.tick, args.out, seed=args.seed, title=f"{title}:")
     print(f"wrote {path}")
     return 0
 

@@ -6,6 +6,9 @@
 //! is checked, and then each value is range-checked by [`Config::validate`].
 
 use crate::error::{Error, Result};
+pub use crate::scenario::{
+    BatteryConfig, BeaconsConfig, FailuresConfig, HotspotsConfig, MapConfig, SensingConfig, WindConfig,
+};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -66,6 +69,13 @@ pub struct ObservationConfig {
     pub heading: bool,
     pub demands_nearby: bool,
     pub field_noise: f64,
+    /// Append the carrier's charge as a share of capacity (needs `[battery]`).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub battery: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 /// Reward weights of the environment (see `env::reward`).
@@ -124,6 +134,21 @@ pub struct Config {
     pub env: EnvConfig,
     pub observation: ObservationConfig,
     pub reward: RewardConfig,
+    // ---- scenarios (docs/scenarios.md): each rule is off unless its table is present ----
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map: Option<MapConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wind: Option<WindConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beacons: Option<BeaconsConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hotspots: Option<HotspotsConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failures: Option<FailuresConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub battery: Option<BatteryConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensing: Option<SensingConfig>,
 }
 
 impl Default for Config {
@@ -246,7 +271,7 @@ impl Config {
         let mut table: toml::Table = PAPER_TOML.parse().expect("embedded paper.toml parses");
         merge_tables(&mut table, overrides);
         let de = toml::Value::Table(table);
-        let cfg: Config = serde_path_to_error::deserialize(de).map_err(|e| {
+        let mut cfg: Config = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let message = plain_serde_message(&e.into_inner().to_string());
             if let Some(rest) = message.strip_prefix("unknown key `") {
@@ -260,6 +285,7 @@ impl Config {
                 Error::config(format!("key `{path}`: {message}"))
             }
         })?;
+        crate::scenario::load_files(cfg.map.as_mut(), cfg.beacons.as_mut())?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -267,7 +293,11 @@ impl Config {
     /// Load a config file (overrides over the paper defaults) plus further overrides.
     pub fn load(path: Option<&Path>, overrides: toml::Table) -> Result<Config> {
         let mut table = match path {
-            Some(p) => read_toml(p)?,
+            Some(p) => {
+                let mut t = read_toml(p)?;
+                crate::scenario::resolve_files(&mut t, p.parent().unwrap_or(Path::new(".")));
+                t
+            }
             None => toml::Table::new(),
         };
         merge_tables(&mut table, overrides);
@@ -412,6 +442,15 @@ impl Config {
                 "hz_source > 0 (phi_hz is divided by it)",
             )?;
         }
+        crate::scenario::validate(self)?;
+        if self.observation.battery {
+            check(
+                self.battery.is_some(),
+                "observation.battery",
+                true,
+                "a `[battery]` table (the feature is the charge)",
+            )?;
+        }
         self.check_output_bounds()
     }
 
@@ -427,7 +466,8 @@ impl Config {
     pub fn phi_de_bound(&self) -> f64 {
         let ticks = self.max_ticks as f64 + 1.0;
         let horizon = if self.decay_de > 0.0 { ticks.min(1.0 / self.decay_de) } else { ticks };
-        self.max_active_des as f64 * self.max_demand_source() * horizon
+        let placed: f64 = self.beacons.iter().flat_map(|b| &b.placed).map(|b| b.strength).sum();
+        (self.max_active_des as f64 * self.max_demand_source() + placed) * horizon
     }
 
     /// Observations and rewards are float32: refuse configs whose outputs could leave

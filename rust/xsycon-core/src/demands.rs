@@ -3,7 +3,8 @@
 use crate::config::Config;
 use crate::fleet::Fleet;
 use crate::metrics::Metrics;
-use crate::rng::SimRng;
+use crate::rng::{stream, SimRng, Stream};
+use crate::scenario::HotspotsConfig;
 use crate::torus::Torus;
 use rand::seq::SliceRandom;
 use rand::RngExt;
@@ -24,7 +25,18 @@ pub struct Demand {
     pub beacon: bool,
 }
 
-/// The active demands, which patches hold one, and the service phase's scratch.
+/// A human-placed beacon (`[beacons] placed`): a virtual source of phi_de.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlacedSource {
+    pub patch: u32,
+    pub strength: f64,
+    /// Active on ticks in [start, end).
+    pub start: u32,
+    pub end: u32,
+}
+
+/// The active demands, which patches hold one, the service phase's scratch, and the
+/// scenario rules demands own: placed beacons, intermittent beacons, hotspot arrivals.
 #[derive(Debug, Clone)]
 pub struct Demands {
     pub(crate) active: Vec<Demand>,
@@ -32,17 +44,87 @@ pub struct Demands {
     next_id: u32,
     order: Vec<u32>,
     nearby: Vec<u32>,
+    pub(crate) placed: Vec<PlacedSource>,
+    /// Draws of the intermittent beacons (`[beacons] fire_prob < 1`).
+    beacon_rng: Option<SimRng>,
+    /// Draws of hotspot arrivals (`[hotspots]`).
+    hotspot_rng: Option<SimRng>,
+    /// Per-patch intensity weights of the current tick's arrival (scratch).
+    weights: Vec<f64>,
 }
 
 impl Demands {
-    pub fn new(num_patches: usize) -> Demands {
+    /// No demands, and the scenario state of `cfg` for run `seed` (validated config).
+    pub fn new(cfg: &Config, torus: &Torus, seed: u64) -> Demands {
+        let placed = cfg
+            .beacons
+            .iter()
+            .flat_map(|b| &b.placed)
+            .map(|b| PlacedSource {
+                patch: torus.index(b.x, b.y) as u32,
+                strength: b.strength,
+                start: b.start,
+                end: b.end,
+            })
+            .collect();
         Demands {
             active: Vec::new(),
-            has_demand: vec![false; num_patches],
+            has_demand: vec![false; torus.num_patches()],
             next_id: 0,
             order: Vec::new(),
             nearby: Vec::new(),
+            placed,
+            beacon_rng: cfg.beacons.as_ref().map(|_| stream(seed, Stream::Beacons)),
+            hotspot_rng: cfg.hotspots.as_ref().map(|_| stream(seed, Stream::Hotspots)),
+            weights: Vec::new(),
         }
+    }
+
+    /// SPEC 4.4: each active demand's source at its patch (capped), then the placed
+    /// beacons active at `ticks`. With `[beacons]`, a demand's beacon bonus is written
+    /// only on ticks that are multiples of `period`, and then with chance `fire_prob`.
+    pub(crate) fn write_sources(&mut self, cfg: &Config, ticks: u32, phi_de: &mut [f64]) {
+        let rate = cfg.beacons.as_ref().map(|b| (b.period, b.fire_prob));
+        for d in &self.active {
+            let p = d.patch as usize;
+            let fires = d.beacon
+                && match (rate, self.beacon_rng.as_mut()) {
+                    (Some((period, prob)), Some(rng)) => {
+                        ticks % period == 0 && (prob >= 1.0 || rng.random::<f64>() < prob)
+                    }
+                    _ => true,
+                };
+            let bonus = if fires { cfg.beacon_bonus } else { 0.0 };
+            phi_de[p] += cfg.s0 + cfg.alpha * d.urgency + bonus;
+            if cfg.de_cap > 0.0 {
+                phi_de[p] = phi_de[p].min(cfg.de_cap);
+            }
+        }
+        for b in &self.placed {
+            if (b.start..b.end).contains(&ticks) {
+                phi_de[b.patch as usize] += b.strength;
+            }
+        }
+    }
+
+    /// With `[hotspots]`: a patch drawn from the hotspot stream with chance proportional
+    /// to the intensity at tick `ticks` among the patches `free` accepts.
+    fn hotspot_patch(&mut self, cfg: &Config, torus: &Torus, ticks: u32, free: impl Fn(usize) -> bool) -> usize {
+        let h = cfg.hotspots.as_ref().expect("called with [hotspots]");
+        let n = torus.num_patches();
+        self.weights.clear();
+        let mut total = 0.0;
+        for p in 0..n {
+            let w = if free(p) { intensity(h, torus, p, ticks) } else { 0.0 };
+            total += w;
+            self.weights.push(total);
+        }
+        let rng = self.hotspot_rng.as_mut().expect("a hotspot stream with [hotspots]");
+        let u = rng.random::<f64>() * total;
+        // The first patch whose cumulative weight exceeds u (weights are non-decreasing).
+        let k = self.weights.partition_point(|&c| c <= u).min(n - 1);
+        // Rounding can land on a zero-weight patch at the end; step back to a free one.
+        (0..=k).rev().find(|&p| free(p)).unwrap_or(k)
     }
 
     /// Create one demand (SPEC 5.1) at a uniform random patch that is not blocked and
@@ -75,7 +157,14 @@ impl Demands {
             }
             patch = Some(candidates[rng.random_range(0..candidates.len())]);
         }
-        let patch = patch.expect("a free patch was chosen");
+        let mut patch = patch.expect("a free patch was chosen");
+        if cfg.hotspots.is_some() {
+            // The uniform draw above keeps the dynamics stream as without hotspots; the
+            // location itself comes from the hotspot stream.
+            let taken = std::mem::take(&mut self.has_demand);
+            patch = self.hotspot_patch(cfg, torus, ticks, |i| !blocked[i] && !taken[i]);
+            self.has_demand = taken;
+        }
         let required_time = cfg.required_time_base + rng.random_range(0..cfg.required_time_spread);
         self.push(torus, patch, required_time, ticks, metrics);
     }
@@ -137,7 +226,9 @@ impl Demands {
             let (dx, dy) = (d.pxcor as f64, d.pycor as f64);
             nearby.clear();
             fleet.visit_within(torus, dx, dy, cfg.service_radius, |j| {
-                nearby.push(j);
+                if fleet.can_serve(j as usize) {
+                    nearby.push(j);
+                }
                 false
             });
             let d = &mut self.active[k as usize];
@@ -197,4 +288,18 @@ impl Demands {
         let r = cfg.service_radius;
         self.active.iter().filter(|d| torus.distance(x, y, d.pxcor as f64, d.pycor as f64) <= r).count()
     }
+}
+
+/// The arrival intensity of `[hotspots]` at patch `p` during tick `ticks`: background plus
+/// each bump's weight exp(-r^2 / (2 sigma^2)), r the wrapped distance to the bump's centre
+/// (x + vx ticks, y + vy ticks).
+pub fn intensity(h: &HotspotsConfig, torus: &Torus, p: usize, ticks: u32) -> f64 {
+    let (px, py) = torus.coords(p);
+    let mut v = h.background;
+    for b in &h.bumps {
+        let (cx, cy) = torus.wrap_point(b.x + b.vx * ticks as f64, b.y + b.vy * ticks as f64);
+        let r2 = torus.distance_sq(px as f64, py as f64, cx, cy);
+        v += b.weight * (-r2 / (2.0 * b.sigma * b.sigma)).exp();
+    }
+    v
 }

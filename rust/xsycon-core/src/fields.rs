@@ -5,7 +5,10 @@
 //! Both are plain loops over contiguous rows, so they vectorise.
 
 use crate::config::{Config, Diffusion};
-use crate::demands::Demand;
+use crate::map::Map;
+use crate::torus::Torus;
+
+mod transport;
 
 /// Define `pub fn $name` that runs `$body_fn` compiled for AVX2 when the CPU has it and
 /// for baseline x86-64 (SSE2) otherwise. The two compile the same element-wise IEEE
@@ -57,6 +60,8 @@ pub struct Fields {
     pub(crate) de: Vec<f64>,
     pub(crate) hz: Vec<f64>,
     scratch: DiffusionScratch,
+    /// The field before this tick's transport (only with walls or wind).
+    prev: Vec<f64>,
     /// Sum and sum of squares of phi_de after the last update.
     pub(crate) de_sums: (f64, f64),
 }
@@ -68,25 +73,32 @@ impl Fields {
             de: vec![0.0; num_patches],
             hz: vec![0.0; num_patches],
             scratch: DiffusionScratch::new(num_patches),
+            prev: Vec::new(),
             de_sums: (0.0, 0.0),
         }
     }
 
-    /// The field update of SPEC 4, in its order: decay, leak, hazard reseed, demand
-    /// sources (capped), then diffusion of phi_de and of phi_hz.
-    pub(crate) fn update(&mut self, cfg: &Config, width: usize, blocked: &[bool], demands: &[Demand]) {
+    /// SPEC 4.1-4.3: decay, leak, and the hazard reseed on `hazard_sources` (the
+    /// blocked patches). The demand sources (4.4) are written by [`crate::demands`].
+    pub(crate) fn decay(&mut self, cfg: &Config, hazard_sources: &[bool]) {
         decay_demand(&mut self.de, 1.0 - cfg.decay_de, cfg.leak_de);
-        decay_hazard(&mut self.hz, 1.0 - cfg.decay_hz, blocked, cfg.hz_source);
-        for d in demands {
-            let p = d.patch as usize;
-            let bonus = if d.beacon { cfg.beacon_bonus } else { 0.0 };
-            self.de[p] += cfg.s0 + cfg.alpha * d.urgency + bonus;
-            if cfg.de_cap > 0.0 {
-                self.de[p] = self.de[p].min(cfg.de_cap);
+        decay_hazard(&mut self.hz, 1.0 - cfg.decay_hz, hazard_sources, cfg.hz_source);
+    }
+
+    /// SPEC 4.5: diffusion of phi_de, then of phi_hz; with a map, no flux into or out of
+    /// walls, and with `[wind]` the upwind advection term (docs/scenarios.md).
+    pub(crate) fn transport(&mut self, cfg: &Config, torus: &Torus, ticks: u32, map: Option<&Map>) {
+        let wind = cfg.wind.as_ref().map(|w| w.velocity(ticks));
+        for (v, d) in [(&mut self.de, cfg.diff_de), (&mut self.hz, cfg.diff_hz)] {
+            if map.is_none() && wind.is_none() {
+                diffuse(v, torus.width, d, cfg.diffusion, &mut self.scratch);
+                continue;
             }
+            self.prev.clear();
+            self.prev.extend_from_slice(v);
+            diffuse(v, torus.width, d, cfg.diffusion, &mut self.scratch);
+            transport::fix_and_advect(v, &self.prev, torus, d, cfg.diffusion, map, wind);
         }
-        diffuse(&mut self.de, width, cfg.diff_de, cfg.diffusion, &mut self.scratch);
-        diffuse(&mut self.hz, width, cfg.diff_hz, cfg.diffusion, &mut self.scratch);
         // phi_de does not change again before this tick's statistics are sampled.
         self.de_sums = sum_and_sumsq(&self.de);
     }
@@ -215,7 +227,6 @@ fn sum_and_sumsq_body(v: &[f64]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::torus::Torus;
 
     /// Direct transcription of NetLogo's rule: every patch gives d v / k to each neighbour.
     fn reference(v: &[f64], t: &Torus, d: f64, kind: Diffusion) -> Vec<f64> {

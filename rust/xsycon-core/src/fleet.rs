@@ -4,7 +4,8 @@
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::metrics::Coverage;
-use crate::rng::SimRng;
+use crate::rng::{stream, SimRng, Stream};
+use crate::sensing::Sensor;
 use crate::torus::{floor_i32, Torus};
 use rand::RngExt;
 
@@ -106,6 +107,7 @@ struct Turns {
 /// moves on, the random stream, the coverage it bumps and the move credit it earns.
 pub(crate) struct TurnContext<'a> {
     pub torus: &'a Torus,
+    pub ticks: u32,
     pub cfg: &'a Config,
     pub rng: &'a mut SimRng,
     pub phi_de: &'a [f64],
@@ -127,13 +129,82 @@ pub struct Fleet {
     /// This tick's turn order (SPEC 6.4).
     pub(crate) order: Vec<u32>,
     turns: Turns,
+    /// `[failures]`: which carriers are down, their move periods, the failure stream.
+    pub(crate) failures: Option<Failures>,
+    /// `[battery]`: charge and the way home.
+    pub(crate) battery: Option<Battery>,
+    /// `[sensing]`: the controller's imperfect sensing and its stream.
+    sensor: Option<(Sensor, SimRng)>,
+}
+
+/// The state of the `[failures]` rule (docs/scenarios.md "failures").
+#[derive(Debug, Clone)]
+pub struct Failures {
+    pub failed: Vec<bool>,
+    /// Carrier i moves only on ticks t with (t + i) % period[i] == 0.
+    pub period: Vec<u32>,
+    p_fail: f64,
+    p_repair: f64,
+    rng: SimRng,
+    /// Carrier-ticks spent failed.
+    pub ticks_lost: u64,
+}
+
+/// The state of the `[battery]` rule (docs/scenarios.md "battery").
+#[derive(Debug, Clone)]
+pub struct Battery {
+    pub charge: Vec<f64>,
+    pub returning: Vec<bool>,
+    /// Steps from each patch to the nearest station around walls (u32::MAX: unreachable).
+    pub home: Vec<u32>,
+    cfg: crate::scenario::BatteryConfig,
+    /// Charge spent on moves and service.
+    pub used: f64,
+    /// Times a carrier charged back to full.
+    pub recharges: u64,
+    /// Carrier-ticks spent with an empty battery.
+    pub stranded_ticks: u64,
 }
 
 impl Fleet {
     /// An empty fleet for `cfg` on a world of `num_patches` patches.
-    pub fn new(cfg: &Config, num_patches: usize) -> Fleet {
+    /// The scenario state of `[failures]`, `[battery]` and `[sensing]` is set up for run
+    /// `seed`; `home` is the battery's distance-to-station table (see [`crate::map::Map`]).
+    pub fn new(cfg: &Config, num_patches: usize, seed: u64, home: Option<Vec<u32>>) -> Fleet {
         let c = cfg.num_carriers as usize;
+        let failures = cfg.failures.as_ref().map(|f| {
+            let mut period = vec![1u32; c];
+            let mut k = 0usize;
+            for class in &f.speed_classes {
+                let count = crate::hazards::round_half_up(class.share * c as f64) as usize;
+                for p in period.iter_mut().skip(k).take(count) {
+                    *p = class.period;
+                }
+                k = (k + count).min(c);
+            }
+            Failures {
+                failed: vec![false; c],
+                period,
+                p_fail: f.p_fail,
+                p_repair: f.p_repair,
+                rng: stream(seed, Stream::Failures),
+                ticks_lost: 0,
+            }
+        });
+        let battery = cfg.battery.as_ref().map(|b| Battery {
+            charge: vec![b.capacity; c],
+            returning: vec![false; c],
+            home: home.unwrap_or_else(|| vec![u32::MAX; num_patches]),
+            cfg: b.clone(),
+            used: 0.0,
+            recharges: 0,
+            stranded_ticks: 0,
+        });
+        let sensor = Sensor::of(cfg).map(|s| (s, stream(seed, Stream::Sensing)));
         Fleet {
+            failures,
+            battery,
+            sensor,
             carriers: Vec::with_capacity(c),
             patch_head: vec![NONE; num_patches],
             next_on_patch: vec![NONE; c],
@@ -297,6 +368,11 @@ impl Fleet {
         c.y = ny;
         c.energy += 1;
         cx.moves[i] += 1;
+        if let Some(b) = &mut self.battery {
+            let spent = b.cfg.move_cost.min(b.charge[i]);
+            b.charge[i] -= spent;
+            b.used += spent;
+        }
         if p as u32 != self.carrier_patch[i] {
             self.unlink(i);
             self.link(i, p);
@@ -337,7 +413,9 @@ impl Fleet {
 
     /// The greedy X-SYCON controller's turn for carrier `i` (SPEC 7).
     pub(crate) fn greedy_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) {
-        cx.coverage.bump(self.carrier_patch[i] as usize);
+        if !self.begin_turn(i, cx) {
+            return;
+        }
         if self.crowded(cx.torus, i, cx.cfg.separation_radius) {
             self.sidestep(i, cx);
             return;
@@ -352,8 +430,12 @@ impl Fleet {
             if cx.blocked[q] {
                 continue;
             }
+            let (de, hz) = match &mut self.sensor {
+                None => (cx.phi_de[q], cx.phi_hz[q]),
+                Some((s, rng)) => s.sense(cx.phi_de[q], cx.phi_hz[q], rng),
+            };
             let jitter = if noise > 0.0 { cx.rng.random::<f64>() * noise } else { 0.0 };
-            let u = cx.phi_de[q] - kappa * cx.phi_hz[q] - crowd * self.patch_count[q] as f64 + jitter;
+            let u = de - kappa * hz - crowd * self.patch_count[q] as f64 + jitter;
             if u > best {
                 best = u;
                 choice = Some(q);
@@ -378,7 +460,9 @@ impl Fleet {
 
     /// A policy's action for carrier `i` at its turn.
     pub(crate) fn action_turn(&mut self, i: usize, action: Action, cx: &mut TurnContext<'_>) {
-        cx.coverage.bump(self.carrier_patch[i] as usize);
+        if !self.begin_turn(i, cx) {
+            return;
+        }
         let here = self.carrier_patch[i] as usize;
         match action {
             Action::Stay => {}
@@ -389,5 +473,116 @@ impl Fleet {
             Action::Sidestep => self.sidestep(i, cx),
             Action::Wander => self.wander_move(i, cx),
         }
+    }
+
+    // ---- scenario rules (docs/scenarios.md) -----------------------------------------
+
+    /// The start of carrier `i`'s turn, before it decides: SPEC 7.1's coverage bump, and
+    /// the scenario rules that take the turn away. Returns whether the carrier decides.
+    /// A failed carrier does nothing (not even the coverage bump: it senses nothing);
+    /// a slow carrier off its tick stays; a battery carrier may charge, go home or be
+    /// stranded instead.
+    #[inline]
+    fn begin_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) -> bool {
+        if let Some(f) = &self.failures {
+            if f.failed[i] {
+                return false;
+            }
+        }
+        cx.coverage.bump(self.carrier_patch[i] as usize);
+        if let Some(f) = &self.failures {
+            let period = f.period[i];
+            if period > 1 && (cx.ticks as usize + i) % period as usize != 0 {
+                return false;
+            }
+        }
+        if self.battery.is_some() {
+            return self.battery_turn(i, cx);
+        }
+        true
+    }
+
+    /// The battery rule at carrier `i`'s turn; true when the carrier decides as usual.
+    fn battery_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) -> bool {
+        let here = self.carrier_patch[i] as usize;
+        let b = self.battery.as_mut().expect("battery_turn with [battery]");
+        let cap = b.cfg.capacity;
+        if b.charge[i] <= 0.0 {
+            b.stranded_ticks += 1;
+            return false;
+        }
+        if b.home[here] == u32::MAX {
+            return true; // no station reachable: nothing to return to
+        }
+        if !b.returning[i] && b.charge[i] < b.cfg.return_below * cap {
+            b.returning[i] = true;
+        }
+        if !b.returning[i] {
+            return true;
+        }
+        if b.home[here] == 0 {
+            b.charge[i] = (b.charge[i] + b.cfg.charge_rate).min(cap);
+            if b.charge[i] >= cap {
+                b.returning[i] = false;
+                b.recharges += 1;
+            }
+            return false;
+        }
+        // One step down the distance table, to the free neighbour nearest a station
+        // (ties: the first in N, E, S, W order); stay if every such neighbour is blocked.
+        let mut best = (b.home[here], None);
+        for q in cx.torus.neighbours4[here] {
+            let q = q as usize;
+            if !cx.blocked[q] && b.home[q] < best.0 {
+                best = (b.home[q], Some(q));
+            }
+        }
+        if let Some(q) = best.1 {
+            self.move_toward(i, q, cx);
+        }
+        false
+    }
+
+    /// Whether carrier `i` can work on a demand: not failed and not out of charge.
+    #[inline]
+    pub(crate) fn can_serve(&self, i: usize) -> bool {
+        !self.failures.as_ref().is_some_and(|f| f.failed[i])
+            && !self.battery.as_ref().is_some_and(|b| b.charge[i] <= 0.0)
+    }
+
+    /// `[battery]`: each carrier that worked this tick spends service_cost.
+    pub(crate) fn drain_service(&mut self, work: &[f64]) {
+        if let Some(b) = &mut self.battery {
+            for (i, &w) in work.iter().enumerate() {
+                if w > 0.0 {
+                    let spent = b.cfg.service_cost.min(b.charge[i]);
+                    b.charge[i] -= spent;
+                    b.used += spent;
+                }
+            }
+        }
+    }
+
+    /// `[failures]` (phase 3c): in carrier order, a failed carrier is repaired with chance
+    /// p_repair, a working one fails with chance p_fail (one draw each); then every failed
+    /// carrier adds one lost carrier-tick.
+    pub(crate) fn update_failures(&mut self) {
+        if let Some(f) = &mut self.failures {
+            for k in 0..f.failed.len() {
+                let u = f.rng.random::<f64>();
+                f.failed[k] = if f.failed[k] { u >= f.p_repair } else { u < f.p_fail };
+            }
+            f.ticks_lost += f.failed.iter().filter(|&&x| x).count() as u64;
+        }
+    }
+
+    /// Whether carrier `i` is failed now.
+    pub fn is_failed(&self, i: usize) -> bool {
+        self.failures.as_ref().is_some_and(|f| f.failed[i])
+    }
+
+    /// Carrier `i`'s charge as a share of capacity (1 without `[battery]`).
+    pub fn charge_share(&self, i: usize) -> f64 {
+        self.battery.as_ref().map_or(1.0, |b| b.charge[i] / b.cfg.capacity)
     }
 }

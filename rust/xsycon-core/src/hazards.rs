@@ -2,6 +2,7 @@
 //! blocking at setup and the mean-reverting hazard events.
 
 use crate::config::Config;
+use crate::map::Map;
 use crate::rng::SimRng;
 use rand::seq::index;
 
@@ -20,11 +21,13 @@ impl Hazards {
 
     /// SPEC 3.2: block `round(N * clamp(initial_hazard_share * hazard, 0, 1))` distinct
     /// random patches and write hz_source on them.
-    pub(crate) fn setup(&mut self, cfg: &Config, phi_hz: &mut [f64], rng: &mut SimRng) {
-        let n = self.blocked.len();
+    /// With a map, N is the number of open (non-wall) patches and hazards take only those.
+    pub(crate) fn setup(&mut self, cfg: &Config, phi_hz: &mut [f64], rng: &mut SimRng, map: Option<&Map>) {
+        let n = map.map_or(self.blocked.len(), |m| m.open.len());
         let share = (cfg.initial_hazard_share * cfg.hazard).clamp(0.0, 1.0);
         let k = round_half_up(n as f64 * share) as usize;
         for i in index::sample(rng, n, k.min(n)) {
+            let i = map.map_or(i, |m| m.open[i] as usize);
             self.blocked[i] = true;
             phi_hz[i] = cfg.hz_source;
         }
@@ -33,12 +36,15 @@ impl Hazards {
 
     /// One hazard event (SPEC 6.3b): mean reversion of the blocked fraction toward the
     /// target `hazard`, blocking or unblocking `max(1, round(|gap| share N))` patches.
-    pub(crate) fn event(&mut self, cfg: &Config, phi_hz: &mut [f64], rng: &mut SimRng) {
-        let n = self.blocked.len();
+    /// With a map, N and the patches that may flip are the open ones.
+    pub(crate) fn event(&mut self, cfg: &Config, phi_hz: &mut [f64], rng: &mut SimRng, map: Option<&Map>) {
+        let n = map.map_or(self.blocked.len(), |m| m.open.len());
         let gap = cfg.hazard - self.n_blocked as f64 / n as f64;
         let flips = (round_half_up(gap.abs() * cfg.hazard_gap_share * n as f64) as usize).max(1);
         let block = gap > 0.0;
-        let pool: Vec<usize> = (0..n).filter(|&i| self.blocked[i] != block).collect();
+        let walls = map.map(|m| m.walls.as_slice());
+        let pool: Vec<usize> =
+            (0..self.blocked.len()).filter(|&i| self.blocked[i] != block && !walls.is_some_and(|w| w[i])).collect();
         let take = flips.min(pool.len());
         for k in index::sample(rng, pool.len(), take) {
             let i = pool[k];

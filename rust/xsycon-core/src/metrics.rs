@@ -267,8 +267,9 @@ impl Metrics {
         self.tally.field_samples += 1;
     }
 
-    /// The reported metrics after `ticks` ticks with `energy` unit moves in all (SPEC 10).
-    pub fn summary(&self, ticks: u32, energy: u64) -> Summary {
+    /// The reported metrics after `ticks` ticks with `energy` spent in all (SPEC 10: unit
+    /// moves; with `[battery]`, charge).
+    pub fn summary(&self, ticks: u32, energy: f64) -> Summary {
         let mean_or = |sum: f64, count: u64| if count > 0 { sum / count as f64 } else { -1.0 };
         let samples = self.tally.field_samples.max(1) as f64;
         Summary {
@@ -280,7 +281,7 @@ impl Metrics {
             miss_rate: self.missed as f64 / self.spawned.max(1) as f64,
             mean_ttfr: mean_or(self.tally.ttfr_sum, self.tally.ttfr_count),
             mean_latency: mean_or(self.tally.latency_sum, self.tally.latency_count),
-            energy_per_task: energy as f64 / self.served.max(1) as f64,
+            energy_per_task: energy / self.served.max(1) as f64,
             coverage_entropy: self.coverage.entropy(),
             field_mean: self.tally.field_mean_sum / samples,
             field_var: self.tally.field_var_sum / samples,

@@ -16,6 +16,14 @@ pub type SimRng = Pcg64;
 pub enum Stream {
     /// The environment's sensor noise (`observation.field_noise`).
     SensorNoise = 0x5EED_0F5E_4503_0B5E,
+    /// The built-in controller's imperfect sensing (`[sensing]`).
+    Sensing = 0x5E45_1A6F_0000_0001,
+    /// Carrier failures and repairs (`[failures]`).
+    Failures = 0xFA11_0E25_0000_0002,
+    /// Intermittent demand beacons (`[beacons]`).
+    Beacons = 0xBEAC_0125_0000_0003,
+    /// Where demands arrive (`[hotspots]`).
+    Hotspots = 0x4075_9075_0000_0004,
 }
 
 /// The dynamics stream of run `seed`.

@@ -13,6 +13,7 @@ use crate::error::{Error, Result};
 use crate::fields::Fields;
 use crate::fleet::{Fleet, TurnContext};
 use crate::hazards::Hazards;
+use crate::map::Map;
 use crate::metrics::Metrics;
 use crate::torus::Torus;
 use rand::RngExt;
@@ -36,6 +37,8 @@ pub struct Simulation {
     fleet: Fleet,
     demands: Demands,
     metrics: Metrics,
+    /// Walls and edges (`[map]`), if any.
+    map: Option<Map>,
     /// Turns taken in this tick's phase 4 when it runs one carrier at a time.
     turn: usize,
     ended: Option<EndReason>,
@@ -49,14 +52,21 @@ impl Simulation {
         crate::memory::check_fits(crate::memory::world_bytes(&cfg) as u128, "one world of this config")?;
         let torus = Torus::shared(cfg.world_width as usize, cfg.world_height as usize);
         let n = torus.num_patches();
+        let map = Map::of(&cfg, &torus)?;
+        let home = cfg.battery.as_ref().map(|b| {
+            let mut stations: Vec<u32> = b.stations.iter().map(|s| torus.index(s[0], s[1]) as u32).collect();
+            stations.extend(map.iter().flat_map(|m| m.stations.iter().copied()));
+            Map::distances_to(map.as_ref().map(|m| m.walls.as_slice()), &torus, &stations)
+        });
         let mut sim = Simulation {
             rng: crate::rng::dynamics(seed),
             ticks: 0,
             fields: Fields::new(n),
             hazards: Hazards::new(n),
-            fleet: Fleet::new(&cfg, n),
-            demands: Demands::new(n),
+            fleet: Fleet::new(&cfg, n, seed, home),
+            demands: Demands::new(&cfg, &torus, seed),
             metrics: Metrics::new(&torus, cfg.num_carriers as usize, record_events),
+            map,
             turn: 0,
             ended: None,
             torus,
@@ -68,11 +78,15 @@ impl Simulation {
 
     /// SPEC 3.2-3.5.
     fn setup(&mut self) -> Result<()> {
-        self.hazards.setup(&self.cfg, &mut self.fields.hz, &mut self.rng);
+        self.hazards.setup(&self.cfg, &mut self.fields.hz, &mut self.rng, self.map.as_ref());
+        if let Some(m) = &mut self.map {
+            m.refresh(&self.hazards.blocked);
+        }
         for _ in 0..self.cfg.initial_des.min(self.cfg.max_active_des) {
             self.create_demand();
         }
-        self.fleet.place(&self.cfg, &self.torus, &self.hazards.blocked, &mut self.rng)?;
+        let obstructed = self.map.as_ref().map_or(&self.hazards.blocked, |m| &m.obstructed);
+        self.fleet.place(&self.cfg, &self.torus, obstructed, &mut self.rng)?;
         self.update_urgency();
         self.update_fields();
         Ok(())
@@ -85,26 +99,34 @@ impl Simulation {
         self.demands.update_urgency(&self.cfg);
     }
 
-    /// SPEC 4.
+    /// SPEC 4: decay and reseed, the sources (demands and placed beacons), transport.
     fn update_fields(&mut self) {
-        self.fields.update(&self.cfg, self.torus.width, &self.hazards.blocked, &self.demands.active);
+        self.fields.decay(&self.cfg, &self.hazards.blocked);
+        self.demands.write_sources(&self.cfg, self.ticks, &mut self.fields.de);
+        self.fields.transport(&self.cfg, &self.torus, self.ticks, self.map.as_ref());
     }
 
-    /// SPEC 6.3: an arrival (if fewer than max_active_des are active), then a hazard event.
+    /// SPEC 6.3: an arrival (if fewer than max_active_des are active), then a hazard
+    /// event; then (3c, `[failures]`) failures and repairs.
     fn update_environment(&mut self) {
         if (self.demands.active.len() as u32) < self.cfg.max_active_des && self.rng.random::<f64>() < self.cfg.p_new_de
         {
             self.create_demand();
         }
         if self.rng.random::<f64>() < self.cfg.p_hazard_change {
-            self.hazards.event(&self.cfg, &mut self.fields.hz, &mut self.rng);
+            self.hazards.event(&self.cfg, &mut self.fields.hz, &mut self.rng, self.map.as_ref());
+            if let Some(m) = &mut self.map {
+                m.refresh(&self.hazards.blocked);
+            }
         }
+        self.fleet.update_failures();
     }
 
     /// SPEC 5.1.
     fn create_demand(&mut self) {
-        let (cfg, torus, blocked) = (&self.cfg, &self.torus, &self.hazards.blocked);
-        self.demands.create(cfg, torus, blocked, self.ticks, &mut self.rng, &mut self.metrics);
+        let (cfg, torus) = (&self.cfg, &self.torus);
+        let obstructed = self.map.as_ref().map_or(&self.hazards.blocked, |m| &m.obstructed);
+        self.demands.create(cfg, torus, obstructed, self.ticks, &mut self.rng, &mut self.metrics);
     }
 
     /// What a carrier's turn needs besides the fleet, borrowed from the other components.
@@ -113,11 +135,12 @@ impl Simulation {
             &mut self.fleet,
             TurnContext {
                 torus: &self.torus,
+                ticks: self.ticks,
                 cfg: &self.cfg,
                 rng: &mut self.rng,
                 phi_de: &self.fields.de,
                 phi_hz: &self.fields.hz,
-                blocked: &self.hazards.blocked,
+                blocked: self.map.as_ref().map_or(&self.hazards.blocked, |m| &m.obstructed),
                 coverage: &mut self.metrics.coverage,
                 moves: &mut self.metrics.credit.moves,
             },
@@ -128,6 +151,7 @@ impl Simulation {
     fn service(&mut self) {
         let (cfg, torus) = (&self.cfg, &self.torus);
         self.demands.service(cfg, torus, self.ticks, &mut self.rng, &self.fleet, &mut self.metrics);
+        self.fleet.drain_service(&self.metrics.credit.work);
     }
 
     /// SPEC 9: the tick's mean and sample variance of phi_de.
@@ -260,8 +284,28 @@ impl Simulation {
 
     /// The metrics as of now (SPEC 10).
     pub fn summary(&self) -> Summary {
-        let energy: u64 = self.fleet.carriers.iter().map(|c| c.energy).sum();
+        let energy = match &self.fleet.battery {
+            Some(b) => b.used,
+            None => self.fleet.carriers.iter().map(|c| c.energy).sum::<u64>() as f64,
+        };
         self.metrics.summary(self.ticks, energy)
+    }
+
+    /// The counters of the scenario rules in use, by name (docs/scenarios.md), in a
+    /// fixed order; empty for SPEC's model.
+    pub fn scenario_metrics(&self) -> Vec<(&'static str, f64)> {
+        let mut out = Vec::new();
+        if let Some(f) = &self.fleet.failures {
+            out.push(("carrier_ticks_lost", f.ticks_lost as f64));
+            out.push(("failed_now", f.failed.iter().filter(|&&x| x).count() as f64));
+        }
+        if let Some(b) = &self.fleet.battery {
+            out.push(("charge_used", b.used));
+            out.push(("recharges", b.recharges as f64));
+            out.push(("stranded_ticks", b.stranded_ticks as f64));
+            out.push(("mean_charge", b.charge.iter().sum::<f64>() / b.charge.len().max(1) as f64));
+        }
+        out
     }
 
     // ---- read access -------------------------------------------------------------------
@@ -284,8 +328,61 @@ impl Simulation {
     pub fn phi_hz(&self) -> &[f64] {
         &self.fields.hz
     }
+    /// The hazard layer: patches blocked by hazards (SPEC 1), walls not included.
     pub fn blocked(&self) -> &[bool] {
         &self.hazards.blocked
+    }
+    /// What carriers cannot enter: blocked by a hazard or a wall.
+    pub fn obstructed(&self) -> &[bool] {
+        self.map.as_ref().map_or(&self.hazards.blocked, |m| &m.obstructed)
+    }
+    /// The walls (`[map]`), if any.
+    pub fn walls(&self) -> Option<&[bool]> {
+        self.map.as_ref().map(|m| m.walls.as_slice())
+    }
+    /// The patch each battery station is on (`[battery]`).
+    pub fn stations(&self) -> Vec<usize> {
+        let mut s: Vec<usize> =
+            self.fleet.battery.as_ref().map_or(Vec::new(), |b| (0..b.home.len()).filter(|&p| b.home[p] == 0).collect());
+        s.sort_unstable();
+        s
+    }
+    /// The human-placed beacons, active or not.
+    pub fn placed_beacons(&self) -> &[crate::demands::PlacedSource] {
+        &self.demands.placed
+    }
+    /// Place a beacon at patch (pxcor, pycor) from now on (a person steering flow; the
+    /// view's click), replacing any there; `strength` 0 removes it.
+    pub fn set_placed_beacon(&mut self, pxcor: i32, pycor: i32, strength: f64) -> Result<()> {
+        let what = format!("beacon at ({pxcor}, {pycor})");
+        let patch = crate::map::patch_at(&self.torus, pxcor, pycor, "beacon").map_err(|e| match e {
+            Error::Config(m) => Error::Input(m),
+            e => e,
+        })?;
+        if self.walls().is_some_and(|w| w[patch]) {
+            return Err(Error::Input(format!("{what} is on a wall; a beacon needs a free cell")));
+        }
+        if !(strength.is_finite() && strength >= 0.0) {
+            return Err(Error::Input(format!("{what}: strength {strength}: expected a finite value >= 0")));
+        }
+        self.demands.placed.retain(|b| b.patch as usize != patch);
+        if strength > 0.0 {
+            self.demands.placed.push(crate::demands::PlacedSource {
+                patch: patch as u32,
+                strength,
+                start: self.ticks,
+                end: u32::MAX,
+            });
+        }
+        Ok(())
+    }
+    /// Whether carrier `i` is failed now (`[failures]`).
+    pub fn carrier_failed(&self, i: usize) -> bool {
+        self.fleet.is_failed(i)
+    }
+    /// Carrier `i`'s charge as a share of capacity (1 without `[battery]`).
+    pub fn carrier_charge(&self, i: usize) -> f64 {
+        self.fleet.charge_share(i)
     }
     pub fn num_blocked(&self) -> usize {
         self.hazards.n_blocked
@@ -339,3 +436,16 @@ impl Simulation {
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+impl Simulation {
+    /// Carry out `action` for carrier `i` now, outside the tick's turn order.
+    pub(crate) fn action_turn_for_test(&mut self, i: usize, action: Action) {
+        self.metrics.clear_credit();
+        let (fleet, mut cx) = self.turn_context();
+        fleet.action_turn(i, action, &mut cx);
+    }
+}
+
+#[cfg(test)]
+mod scenario_tests;

@@ -306,9 +306,56 @@ fn field<'py>(py: Python<'py>, sim: &Simulation, v: &[f64]) -> PyResult<Bound<'p
     readonly(PyArray1::from_slice(py, v).reshape([t.height, t.width])?)
 }
 
+/// The SPEC metrics of `sim` now, plus the counters of its scenario rules.
+fn summary_of<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyDict>> {
+    let d = summary_dict(py, &sim.summary())?;
+    for (k, v) in sim.scenario_metrics() {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}
+
 /// Read accessors shared by Simulation and World, as free functions over &Simulation.
 mod views {
     use super::*;
+    /// What the scenario rules add to the world, for drawing (docs/scenarios.md): walls,
+    /// stations, placed beacons, failed carriers, charge, the wind now, the hotspot map.
+    pub fn scenario<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyDict>> {
+        let t = sim.torus();
+        let d = PyDict::new(py);
+        let cfg = sim.config();
+        let grid = |v: Vec<f64>| -> PyResult<Bound<'py, PyArray2<f64>>> {
+            readonly(PyArray1::from_vec(py, v).reshape([t.height, t.width])?)
+        };
+        match sim.walls() {
+            Some(w) => d.set_item("walls", readonly(PyArray1::from_slice(py, w).reshape([t.height, t.width])?)?)?,
+            None => d.set_item("walls", py.None())?,
+        }
+        let xy = |p: usize| t.coords(p);
+        d.set_item("stations", sim.stations().into_iter().map(xy).collect::<Vec<_>>())?;
+        let beacons = PyList::empty(py);
+        for b in sim.placed_beacons() {
+            let (x, y) = xy(b.patch as usize);
+            let active = (b.start..b.end).contains(&sim.ticks());
+            beacons.append((x, y, b.strength, active))?;
+        }
+        d.set_item("beacons", beacons)?;
+        let c = sim.carriers().len();
+        d.set_item("failed", PyArray1::from_vec(py, (0..c).map(|i| sim.carrier_failed(i)).collect()))?;
+        d.set_item("charge", PyArray1::from_vec(py, (0..c).map(|i| sim.carrier_charge(i)).collect()))?;
+        match &cfg.wind {
+            Some(w) => d.set_item("wind", w.velocity(sim.ticks()))?,
+            None => d.set_item("wind", py.None())?,
+        }
+        match &cfg.hotspots {
+            Some(h) => d.set_item(
+                "intensity",
+                grid((0..t.num_patches()).map(|p| xsycon_core::demands::intensity(h, t, p, sim.ticks())).collect())?,
+            )?,
+            None => d.set_item("intensity", py.None())?,
+        }
+        Ok(d)
+    }
     pub fn blocked<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyArray2<bool>>> {
         let t = sim.torus();
         readonly(PyArray1::from_slice(py, sim.blocked()).reshape([t.height, t.width])?)
@@ -396,12 +443,26 @@ impl PySimulation {
     /// (KeyboardInterrupt) within a fraction of a second.
     fn run<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         advance(py, &mut self.sim, u64::MAX)?;
-        summary_dict(py, &self.sim.summary())
+        summary_of(py, &self.sim)
     }
 
-    /// The metrics as of now.
+    /// The metrics as of now (and the scenario rules' counters, if any).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        summary_dict(py, &self.sim.summary())
+        summary_of(py, &self.sim)
+    }
+
+    /// What the scenario rules add to the world (walls, stations, beacons, failed
+    /// carriers, charge, wind, hotspot intensity), as a dict; None/empty where unused.
+    #[getter]
+    fn scenario<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        views::scenario(py, &self.sim)
+    }
+
+    /// Place a human beacon (a virtual phi_de source of `strength` per tick, from now on)
+    /// at patch (pxcor, pycor), replacing one there; strength 0 removes it.
+    #[pyo3(signature = (pxcor, pycor, strength=3.0))]
+    fn set_beacon(&mut self, pxcor: i32, pycor: i32, strength: f64) -> PyResult<()> {
+        self.sim.set_placed_beacon(pxcor, pycor, strength).map_err(to_py_err)
     }
 
     /// The per-demand log (demands that ended), as a dict of arrays; needs record_events=True.
@@ -574,7 +635,7 @@ impl PyWorld {
     }
 
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        summary_dict(py, &self.world.summary())
+        summary_of(py, self.world.simulation())
     }
 
     /// An independent copy of this world as it is now (state, RNG streams and all):
@@ -616,6 +677,10 @@ impl PyWorld {
     #[getter]
     fn demands<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         views::demands(py, self.world.simulation())
+    }
+    #[getter]
+    fn scenario<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        views::scenario(py, self.world.simulation())
     }
 }
 
@@ -777,7 +842,7 @@ impl PyVecWorlds {
             .worlds()
             .get(world)
             .ok_or_else(|| PyValueError::new_err(format!("world {world} out of range")))?;
-        summary_dict(py, &w.summary())
+        summary_of(py, w.simulation())
     }
 }
 

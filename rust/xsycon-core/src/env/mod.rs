@@ -38,12 +38,17 @@ pub fn observation_names(cfg: &Config) -> Vec<String> {
     if cfg.observation.demands_nearby {
         names.push("demands_nearby".into());
     }
+    if cfg.observation.battery {
+        names.push("battery".into());
+    }
     names
 }
 
 /// Length of one carrier's observation vector.
 pub fn observation_size(cfg: &Config) -> usize {
-    21 + 2 * cfg.observation.heading as usize + cfg.observation.demands_nearby as usize
+    21 + 2 * cfg.observation.heading as usize
+        + cfg.observation.demands_nearby as usize
+        + cfg.observation.battery as usize
 }
 
 /// The seed of episode `k` of an env created or reset with `seed` (episode 0 uses
@@ -214,16 +219,24 @@ impl EnvWorld {
 
     /// Write carrier `i`'s observation into `row` (observation_size values): the von
     /// Neumann sample of its patch and neighbours, crowded, and the optional features.
+    /// A failed carrier (`[failures]`) senses nothing: its row is all zeros.
     fn write_row(&mut self, i: usize, row: &mut [f32], scales: &ObservationScales) {
         let sim = &self.sim;
         let cfg = sim.config();
-        let (phi_de, phi_hz, blocked, counts) = (sim.phi_de(), sim.phi_hz(), sim.blocked(), sim.patch_counts());
+        if sim.carrier_failed(i) {
+            row.fill(0.0);
+            return;
+        }
+        let (phi_de, phi_hz, blocked, counts) = (sim.phi_de(), sim.phi_hz(), sim.obstructed(), sim.patch_counts());
         let torus = sim.torus();
         let here = sim.carrier_patch(i);
         let nb = torus.neighbours4[here];
         let cells = [here, nb[0] as usize, nb[1] as usize, nb[2] as usize, nb[3] as usize];
         for (k, &p) in cells.iter().enumerate() {
             let (mut de, mut hz) = (phi_de[p], phi_hz[p]);
+            if let Some(s) = &scales.sensor {
+                (de, hz) = s.sense(de, hz, &mut self.noise_rng);
+            }
             if let Some(n) = &scales.noise {
                 de = (de + n.sample(&mut self.noise_rng)).max(0.0);
                 hz = (hz + n.sample(&mut self.noise_rng)).max(0.0);
@@ -245,6 +258,10 @@ impl EnvWorld {
         if cfg.observation.demands_nearby {
             let c = &sim.carriers()[i];
             row[j] = sim.demands_within(c.x, c.y) as f32;
+            j += 1;
+        }
+        if cfg.observation.battery {
+            row[j] = sim.carrier_charge(i) as f32;
         }
     }
 
@@ -268,7 +285,7 @@ impl EnvWorld {
         for p in 0..n {
             de[p] = sim.phi_de()[p] as f32;
             hz[p] = sim.phi_hz()[p] as f32;
-            bl[p] = sim.blocked()[p] as u8 as f32;
+            bl[p] = sim.obstructed()[p] as u8 as f32;
             cc[p] = sim.patch_counts()[p] as f32;
         }
         for d in sim.demands() {
@@ -309,6 +326,8 @@ struct ObservationScales {
     hz: f64,
     count: f64,
     noise: Option<Normal<f64>>,
+    /// `[sensing]`: the same rule as the built-in controller's, applied first.
+    sensor: Option<crate::sensing::Sensor>,
 }
 
 impl ObservationScales {
@@ -323,7 +342,7 @@ impl ObservationScales {
         };
         let noise = (cfg.observation.field_noise > 0.0)
             .then(|| Normal::new(0.0, cfg.observation.field_noise).expect("sd >= 0"));
-        ObservationScales { de, hz, count, noise }
+        ObservationScales { de, hz, count, noise, sensor: crate::sensing::Sensor::of(cfg) }
     }
 }
 

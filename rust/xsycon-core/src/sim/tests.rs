@@ -17,7 +17,7 @@ impl Simulation {
         self.demands.push(&self.torus, patch, required, self.ticks, &mut self.metrics)
     }
     fn hazard_event(&mut self) {
-        self.hazards.event(&self.cfg, &mut self.fields.hz, &mut self.rng);
+        self.hazards.event(&self.cfg, &mut self.fields.hz, &mut self.rng, None);
     }
     fn end_demand(&mut self, k: usize, missed: bool) {
         self.demands.end(k, self.ticks, missed, &mut self.metrics);

@@ -87,7 +87,9 @@ impl SweepSpec {
             match key.as_str() {
                 "base" => {
                     let rel = value.as_str().ok_or_else(|| named(&"`sweep.base` must be a path string"))?;
-                    base = read_toml(&dir.join(rel))?;
+                    let path = dir.join(rel);
+                    base = read_toml(&path)?;
+                    crate::scenario::resolve_files(&mut base, path.parent().unwrap_or(Path::new(".")));
                 }
                 "seeds" | "seed_start" | "grid" => {}
                 other => {
@@ -97,6 +99,7 @@ impl SweepSpec {
                 }
             }
         }
+        crate::scenario::resolve_files(&mut table, dir);
         merge_tables(&mut base, table);
         let seed_start = match sweep.get("seed_start") {
             None => 1,
