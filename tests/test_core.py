@@ -56,14 +56,26 @@ def test_every_config_file_loads_and_runs(path):
     import tomllib
 
     cfg = xs.load_config(path, **SMALL)
-    # Every key the file sets took effect (nested tables key by key).
+    # Every key the file sets took effect (nested tables and lists of tables key by key;
+    # defaults fill in keys a list entry leaves out; file names resolve against the file).
     d = cfg.to_dict()
+
+    def took_effect(given, got, where):
+        if isinstance(given, dict):
+            for k, v in given.items():
+                took_effect(v, got[k], f"{where}.{k}")
+        elif isinstance(given, list) and given and isinstance(given[0], dict):
+            assert len(got) == len(given), where
+            for k, (g, o) in enumerate(zip(given, got)):
+                took_effect(g, o, f"{where}[{k}]")
+        elif where.endswith(".file"):
+            assert Path(got).resolve() == (path.parent / given).resolve(), where
+        else:
+            assert got == given, where
+
     for key, value in tomllib.loads(path.read_text()).items():
-        if isinstance(value, dict):
-            for sub, v in value.items():
-                assert d[key][sub] == v, f"{path.name}: {key}.{sub}"
-        elif key not in SMALL:
-            assert d[key] == value, f"{path.name}: {key}"
+        if key not in SMALL:
+            took_effect(value, d[key], f"{path.name}: {key}")
     out = xs.Simulation(cfg, seed=1).run()
     assert out["ticks"] == 300
 

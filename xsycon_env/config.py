@@ -16,3 +16,15 @@ def resolve_config(config: _core.Config | str | os.PathLike[str] | None, overrid
     if config is None or isinstance(config, (str, os.PathLike)):
         return _core.Config.load(Path(config) if config is not None else None, overrides or None)
     raise TypeError(f"config: expected a Config, a path to a TOML file or None, got {type(config).__name__}")
+
+
+#: The scenario tables (docs/scenarios.md), each off unless present in a config.
+SCENARIO_TABLES = ("map", "wind", "beacons", "hotspots", "failures", "battery", "sensing")
+
+
+def scenario_tables(config: _core.Config) -> dict[str, dict[str, Any]]:
+    """The scenario tables ``config`` has, by name (empty for the paper's model)."""
+    import tomllib
+
+    doc = tomllib.loads(config.to_toml())
+    return {k: doc[k] for k in SCENARIO_TABLES if k in doc}

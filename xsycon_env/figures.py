@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from xsycon_env.config import scenario_tables
 from xsycon_env.stats import mean_ci
 
 BASELINE = {"num_carriers": 25, "hazard": 0.15, "p_new_de": 0.03}
@@ -386,7 +387,8 @@ def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1,
     c = sim.carriers
     failed = np.asarray(scen["failed"], dtype=bool)
     charge = np.asarray(scen["charge"])
-    battery = config_has(sim.config, "battery")
+    tables = scenario_tables(sim.config)
+    battery = "battery" in tables
     if battery:
         pts = ax.scatter(
             c[~failed, 0],
@@ -405,7 +407,7 @@ def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1,
         ax.scatter(
             c[~failed, 0], c[~failed, 1], s=16 * scale + 2, c="cyan", edgecolors="k", linewidths=0.3, label="carrier"
         )
-    if failed.any() or config_has(sim.config, "failures"):
+    if failed.any() or "failures" in tables:
         ax.scatter(
             c[failed, 0],
             c[failed, 1],
@@ -460,9 +462,3 @@ def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1,
     plt.close(fig)
     return out
 
-
-def config_has(config: Any, table: str) -> bool:
-    """Whether ``config`` (a Config) has the scenario table ``table``."""
-    import tomllib
-
-    return table in tomllib.loads(config.to_toml())

@@ -15,6 +15,10 @@ BLOCKED_RGB = (70, 70, 78)
 CARRIER_RGB = (80, 220, 255)
 DEMAND_NEW_RGB = (255, 40, 40)  # no carrier has touched it yet
 DEMAND_BEACON_RGB = (255, 220, 0)  # first contact made: beacon on
+WALL_RGB = (59, 79, 122)  # [map] walls
+STATION_RGB = (60, 255, 60)  # [battery] charging stations
+PLACED_BEACON_RGB = (255, 60, 255)  # [beacons] placed by a person
+FAILED_RGB = (255, 90, 90)  # [failures] a failed carrier
 
 
 def _heat(phi: np.ndarray) -> np.ndarray:
@@ -30,13 +34,18 @@ def _heat(phi: np.ndarray) -> np.ndarray:
 def frame(world: Any, cell_px: int = CELL_PX) -> np.ndarray:
     """An (H * cell_px, W * cell_px, 3) uint8 picture of a World or Simulation:
     phi_de as heat, blocked cells grey, demands as squares (red before first contact,
-    yellow once the beacon is on), carriers as cyan dots. North is up."""
+    yellow once the beacon is on), carriers as cyan dots; with scenario rules, walls
+    (blue-grey), stations (green), placed beacons (magenta) and failed carriers (red).
+    North is up."""
     # Array row 0 is min_pycor (south); image row 0 is the top (north): flip the rows,
     # as to_pixel below does for carriers and demands.
     phi = np.asarray(world.phi_de)[::-1]
     h, w = phi.shape
     img = _heat(phi)
     img[np.asarray(world.blocked)[::-1]] = BLOCKED_RGB
+    scen = world.scenario
+    if scen["walls"] is not None:
+        img[np.asarray(scen["walls"])[::-1]] = WALL_RGB
     img = np.repeat(np.repeat(img, cell_px, axis=0), cell_px, axis=1)
     min_px, min_py = -(w // 2), -(h // 2)
 
@@ -44,6 +53,15 @@ def frame(world: Any, cell_px: int = CELL_PX) -> np.ndarray:
         # Column from x; row from y, flipped so that +y (north) is up.
         return (x - min_px + 0.5) * cell_px, (h - (y - min_py + 0.5)) * cell_px
 
+    def fill_patch(px: int, py: int, colour: tuple[int, int, int], inset: int) -> None:
+        cx, cy = to_pixel(float(px), float(py))
+        r = cell_px // 2 - inset
+        img[max(int(cy - r), 0) : max(int(cy + r), 0), max(int(cx - r), 0) : max(int(cx + r), 0)] = colour
+
+    for px, py in scen["stations"]:
+        fill_patch(px, py, STATION_RGB, max(1, cell_px // 6))
+    for px, py, _, active in scen["beacons"]:
+        fill_patch(px, py, PLACED_BEACON_RGB if active else BLOCKED_RGB, max(1, cell_px // 4))
     demands = world.demands
     for px, py, beacon in zip(demands["pxcor"], demands["pycor"], demands["beacon"]):
         cx, cy = to_pixel(float(px), float(py))
@@ -57,15 +75,16 @@ def frame(world: Any, cell_px: int = CELL_PX) -> np.ndarray:
         img[max(y0, 0) : min(y0 + t, img.shape[0]), max(x0, 0) : x1] = colour
         img[max(y1 - t, 0) : y1, max(x0, 0) : x1] = colour
     carriers = np.asarray(world.carriers)
+    failed = np.asarray(scen["failed"], dtype=bool)
     if len(carriers):
         yy, xx = np.mgrid[0 : img.shape[0], 0 : img.shape[1]]
         radius = max(1.5, cell_px * 0.3)
-        for x, y in carriers[:, :2]:
+        for (x, y), down in zip(carriers[:, :2], failed):
             cx, cy = to_pixel(float(x), float(y))
             x0, x1 = int(max(cx - radius - 1, 0)), int(min(cx + radius + 2, img.shape[1]))
             y0, y1 = int(max(cy - radius - 1, 0)), int(min(cy + radius + 2, img.shape[0]))
             disc = (xx[y0:y1, x0:x1] - cx) ** 2 + (yy[y0:y1, x0:x1] - cy) ** 2 <= radius**2
-            img[y0:y1, x0:x1][disc] = CARRIER_RGB
+            img[y0:y1, x0:x1][disc] = FAILED_RGB if down else CARRIER_RGB
     return img
 
 

@@ -13,7 +13,7 @@ from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from xsycon_env import _core
-from xsycon_env.config import resolve_config
+from xsycon_env.config import resolve_config, scenario_tables
 
 ActionDict = dict[str, Any]
 
@@ -26,13 +26,17 @@ def observation_bounds(config: _core.Config) -> tuple[np.ndarray, np.ndarray]:
     noise can push a sensed value past these, so with noise the fields are unbounded.
     """
     names = config.observation_names
+    tables = scenario_tables(config)
+    sensing = tables.get("sensing")
+    placed = bool(tables.get("beacons", {}).get("placed"))
     low = np.zeros(len(names), dtype=np.float32)
     high = np.full(len(names), np.inf, dtype=np.float32)
     normalized = config.observation["scale"] == "normalized"
     de_scale = 1.0 / (config.s0 + config.alpha * config.u_max + config.beacon_bonus) if normalized else 1.0
     hz_scale = 1.0 / config.hz_source if normalized and config.hz_source > 0 else 1.0
-    noisy = config.observation["field_noise"] > 0
-    de_high = config.de_cap * de_scale if config.de_cap > 0 and not noisy else np.inf
+    noisy = config.observation["field_noise"] > 0 or (sensing is not None and sensing["noise"] > 0)
+    # Placed beacons ([beacons]) write phi_de uncapped.
+    de_high = config.de_cap * de_scale if config.de_cap > 0 and not noisy and not placed else np.inf
     hz_high = config.hz_source * hz_scale if not noisy else np.inf
     count_high = float(config.num_carriers - 1) * (0.25 if normalized else 1.0)
     for i, name in enumerate(names):
@@ -49,6 +53,8 @@ def observation_bounds(config: _core.Config) -> tuple[np.ndarray, np.ndarray]:
             low[i], high[i] = -1.0, 1.0
         elif feature == "demands_nearby":
             high[i] = float(config.max_active_des)
+        elif feature == "battery":
+            high[i] = 1.0
     return low, high
 
 

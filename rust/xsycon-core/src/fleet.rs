@@ -155,7 +155,10 @@ pub struct Failures {
 pub struct Battery {
     pub charge: Vec<f64>,
     pub returning: Vec<bool>,
-    /// Steps from each patch to the nearest station around walls (u32::MAX: unreachable).
+    /// The station patches.
+    pub stations: Vec<u32>,
+    /// Steps from each patch to the nearest station around walls and blocked patches
+    /// (u32::MAX: unreachable), recomputed whenever the hazard layer changes.
     pub home: Vec<u32>,
     cfg: crate::scenario::BatteryConfig,
     /// Charge spent on moves and service.
@@ -169,8 +172,8 @@ pub struct Battery {
 impl Fleet {
     /// An empty fleet for `cfg` on a world of `num_patches` patches.
     /// The scenario state of `[failures]`, `[battery]` and `[sensing]` is set up for run
-    /// `seed`; `home` is the battery's distance-to-station table (see [`crate::map::Map`]).
-    pub fn new(cfg: &Config, num_patches: usize, seed: u64, home: Option<Vec<u32>>) -> Fleet {
+    /// `seed`; `stations` are the battery's station patches.
+    pub fn new(cfg: &Config, num_patches: usize, seed: u64, stations: Vec<u32>) -> Fleet {
         let c = cfg.num_carriers as usize;
         let failures = cfg.failures.as_ref().map(|f| {
             let mut period = vec![1u32; c];
@@ -194,7 +197,8 @@ impl Fleet {
         let battery = cfg.battery.as_ref().map(|b| Battery {
             charge: vec![b.capacity; c],
             returning: vec![false; c],
-            home: home.unwrap_or_else(|| vec![u32::MAX; num_patches]),
+            stations: stations.clone(),
+            home: vec![u32::MAX; num_patches],
             cfg: b.clone(),
             used: 0.0,
             recharges: 0,
@@ -541,6 +545,14 @@ impl Fleet {
             self.move_toward(i, q, cx);
         }
         false
+    }
+
+    /// `[battery]`: recompute the way home around what is `obstructed` now (walls and
+    /// blocked patches); a station itself always counts as reachable.
+    pub(crate) fn route_home(&mut self, torus: &Torus, obstructed: &[bool]) {
+        if let Some(b) = &mut self.battery {
+            b.home = crate::map::Map::distances_to(Some(obstructed), torus, &b.stations);
+        }
     }
 
     /// Whether carrier `i` can work on a demand: not failed and not out of charge.

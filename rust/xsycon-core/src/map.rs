@@ -105,9 +105,9 @@ impl Map {
         }
     }
 
-    /// Steps from each patch to the nearest of `targets` over open patches (4-neighbour
-    /// moves), u32::MAX where none is reachable: the battery's way home.
-    pub fn distances_to(walls: Option<&[bool]>, torus: &Torus, targets: &[u32]) -> Vec<u32> {
+    /// Steps from each patch to the nearest of `targets` (4-neighbour moves) over patches
+    /// that are not `obstructed`, u32::MAX where none is reachable: the battery's way home.
+    pub fn distances_to(obstructed: Option<&[bool]>, torus: &Torus, targets: &[u32]) -> Vec<u32> {
         let n = torus.num_patches();
         let mut dist = vec![u32::MAX; n];
         let mut queue = std::collections::VecDeque::new();
@@ -118,7 +118,7 @@ impl Map {
         while let Some(p) = queue.pop_front() {
             for q in torus.neighbours4[p] {
                 let q = q as usize;
-                if dist[q] == u32::MAX && !walls.is_some_and(|w| w[q]) {
+                if dist[q] == u32::MAX && !obstructed.is_some_and(|w| w[q]) {
                     dist[q] = dist[p] + 1;
                     queue.push_back(q);
                 }

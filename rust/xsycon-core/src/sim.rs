@@ -53,17 +53,17 @@ impl Simulation {
         let torus = Torus::shared(cfg.world_width as usize, cfg.world_height as usize);
         let n = torus.num_patches();
         let map = Map::of(&cfg, &torus)?;
-        let home = cfg.battery.as_ref().map(|b| {
-            let mut stations: Vec<u32> = b.stations.iter().map(|s| torus.index(s[0], s[1]) as u32).collect();
+        let mut stations: Vec<u32> =
+            cfg.battery.iter().flat_map(|b| &b.stations).map(|s| torus.index(s[0], s[1]) as u32).collect();
+        if cfg.battery.is_some() {
             stations.extend(map.iter().flat_map(|m| m.stations.iter().copied()));
-            Map::distances_to(map.as_ref().map(|m| m.walls.as_slice()), &torus, &stations)
-        });
+        }
         let mut sim = Simulation {
             rng: crate::rng::dynamics(seed),
             ticks: 0,
             fields: Fields::new(n),
             hazards: Hazards::new(n),
-            fleet: Fleet::new(&cfg, n, seed, home),
+            fleet: Fleet::new(&cfg, n, seed, stations),
             demands: Demands::new(&cfg, &torus, seed),
             metrics: Metrics::new(&torus, cfg.num_carriers as usize, record_events),
             map,
@@ -87,6 +87,7 @@ impl Simulation {
         }
         let obstructed = self.map.as_ref().map_or(&self.hazards.blocked, |m| &m.obstructed);
         self.fleet.place(&self.cfg, &self.torus, obstructed, &mut self.rng)?;
+        self.fleet.route_home(&self.torus, obstructed);
         self.update_urgency();
         self.update_fields();
         Ok(())
@@ -118,6 +119,8 @@ impl Simulation {
             if let Some(m) = &mut self.map {
                 m.refresh(&self.hazards.blocked);
             }
+            let obstructed = self.map.as_ref().map_or(&self.hazards.blocked, |m| &m.obstructed);
+            self.fleet.route_home(&self.torus, obstructed);
         }
         self.fleet.update_failures();
     }
@@ -342,9 +345,9 @@ impl Simulation {
     }
     /// The patch each battery station is on (`[battery]`).
     pub fn stations(&self) -> Vec<usize> {
-        let mut s: Vec<usize> =
-            self.fleet.battery.as_ref().map_or(Vec::new(), |b| (0..b.home.len()).filter(|&p| b.home[p] == 0).collect());
+        let mut s: Vec<usize> = self.fleet.battery.iter().flat_map(|b| &b.stations).map(|&p| p as usize).collect();
         s.sort_unstable();
+        s.dedup();
         s
     }
     /// The human-placed beacons, active or not.
