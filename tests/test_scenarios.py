@@ -116,7 +116,8 @@ def test_sweep_grids_over_a_scenario_key_with_the_map_found_from_the_base(tmp_pa
     spec = tmp_path / "s.toml"
     base = xs.config_path("scenarios/obstacle_map.toml")
     spec.write_text(
-        f'max_ticks = 400\n[sweep]\nbase = "{base}"\nseeds = 2\n[sweep.grid]\n"wind.speed" = [0.0, 0.3]\nkappa = [1.2]\n'
+        f'max_ticks = 400\n[sweep]\nbase = "{base}"\nseeds = 2\n'
+        '[sweep.grid]\n"wind.speed" = [0.0, 0.3]\nkappa = [1.2]\n'
     )
     out = tmp_path / "runs.csv"
     assert cli(["sweep", str(spec), "--out", str(out)]) == 0

@@ -461,4 +461,3 @@ def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1,
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return out
-
