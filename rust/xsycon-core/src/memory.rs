@@ -14,9 +14,18 @@ pub const BYTES_PER_CARRIER: u64 = 40 + 4 + 4 + 8 + 8 + 4 + 4 + 1;
 /// Bytes per active demand (the demand and its log record).
 pub const BYTES_PER_DEMAND: u64 = 64 + 56;
 
+/// Bytes per patch the scenario tables of `cfg` add: walls, the movement mask, the open
+/// and wall lists and the wall-adjacent table (`[map]`); the field before transport
+/// (`[map]` or `[wind]`); the way home (`[battery]`); arrival weights (`[hotspots]`).
+pub fn scenario_bytes_per_patch(cfg: &Config) -> u64 {
+    let map = cfg.map.is_some() as u64 * (1 + 1 + 4 + 4 + 6);
+    let prev = (cfg.map.is_some() || cfg.wind.is_some()) as u64 * 8;
+    map + prev + cfg.battery.is_some() as u64 * 4 + cfg.hotspots.is_some() as u64 * 8
+}
+
 /// Estimated bytes of one world of `cfg` (a [`crate::Simulation`]).
 pub fn world_bytes(cfg: &Config) -> u64 {
-    cfg.num_patches() as u64 * BYTES_PER_PATCH
+    cfg.num_patches() as u64 * (BYTES_PER_PATCH + scenario_bytes_per_patch(cfg))
         + cfg.num_carriers as u64 * BYTES_PER_CARRIER
         + cfg.max_active_des as u64 * BYTES_PER_DEMAND
         + 4096
