@@ -126,7 +126,9 @@ def train(
     net_arch = ppo.pop("net_arch", [64, 64])
     model = PPO(policy, venv, seed=seed, verbose=0, policy_kwargs={"net_arch": list(net_arch)}, **ppo)
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
-    callbacks = [progress_callback(total)]
+    # SB3 learns in whole rollouts, so it runs the budget rounded up to one: the bar's end.
+    rollout = model.n_steps * venv.num_envs
+    callbacks = [progress_callback(-(-total // rollout) * rollout)]
     every = int(tr.get("checkpoint_every", 0))
     if every > 0:
         callbacks.append(

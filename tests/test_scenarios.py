@@ -252,3 +252,17 @@ def test_large_scale_more_carriers_serve_faster():
     many = metric(scenario("large", max_ticks=2000), "mean_latency", seeds)
     few = metric(scenario("large", max_ticks=2000, num_carriers=200), "mean_latency", seeds)
     assert paired_t(many, few) < -3, (many, few)
+
+
+def test_train_on_a_scenario_saves_a_self_contained_env_config(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    train = (xs.config_path("train/ppo_baseline.toml")).read_text()
+    base = xs.config_path("scenarios/obstacle_map.toml")
+    spec = write(tmp_path, "t.toml", train.replace('base = "../paper.toml"', f'base = "{base}"'))
+    out = tmp_path / "run"
+    assert cli(["train", spec, "--timesteps", "20000", "--out", str(out)]) == 0
+    assert (out / "model.zip").is_file()
+    saved = xs.Config.from_toml((out / "env.toml").read_text())
+    # The map's grid is in the saved config itself, so it loads without the map file.
+    assert saved == xs.load_config(base, **{"observation.scale": "normalized", "hazard": 0.15})
+    assert len(saved.map["rows"]) == 33

@@ -19,7 +19,12 @@ import xsycon_env as xs
 from xsycon_env.stats import mean_ci
 
 SCENARIOS = ["wind", "obstacle_map", "bounded", "human_beacons", "failures", "battery", "noisy_sensing", "hotspots"]
-METRICS = [("miss_rate", "{:+.3f}"), ("mean_latency", "{:+.1f}"), ("mean_ttfr", "{:+.1f}"), ("coverage_entropy", "{:+.2f}")]
+METRICS = [
+    ("miss_rate", "{:+.3f}"),
+    ("mean_latency", "{:+.1f}"),
+    ("mean_ttfr", "{:+.1f}"),
+    ("coverage_entropy", "{:+.2f}"),
+]
 BASELINE = dict(num_carriers=25, hazard=0.15, p_new_de=0.03, kappa=1.2)
 
 
