@@ -1,4 +1,4 @@
-"""The `xsycon` command line: run, sweep, validate, render, snapshot, train, eval, figures."""
+"""The `xsycon` command line: run, sweep, validate, render, snapshot, view, train, eval, figures."""
 
 from __future__ import annotations
 
@@ -235,6 +235,33 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def view_policies(models: str) -> dict:
+    """The view's policy picker: the built-in greedy controller, random, and every
+    model.zip under ``models`` (named by its folder)."""
+    from baselines import make_policy
+
+    policies: dict = {"greedy": None, "random": lambda cfg, seed: make_policy("random", cfg, seed)}
+    root = Path(models)
+    for path in sorted(root.glob("**/model.zip")) if root.is_dir() else []:
+        name = str(path.parent.relative_to(root)) if path.parent != root else path.stem
+        policies[name] = lambda cfg, seed, p=str(path): make_policy(p, cfg, seed)
+    return policies
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from xsycon_env.view import serve
+
+    serve(
+        _config(args.config, args.set),
+        view_policies(args.models),
+        host=args.host,
+        port=args.port,
+        open_browser=not args.no_browser,
+        seed=args.seed,
+    )
+    return 0
+
+
 def cmd_snapshot(args: argparse.Namespace) -> int:
     from xsycon_env.figures import snapshot
 
@@ -385,6 +412,15 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--every", type=whole(1), default=2, help="ticks per frame (default 2)")
     sp.add_argument("--fps", type=whole(1, 1000), default=15, help="frames per second of the animation (default 15)")
     sp.set_defaults(func=cmd_render)
+
+    sp = sub.add_parser("view", help="the interactive view in the browser (NetLogo's interface, live)")
+    config_args(sp)
+    sp.add_argument("--port", type=whole(1, 65535), default=8000, help="port to serve on (default 8000)")
+    sp.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    sp.add_argument("--no-browser", action="store_true", help="do not open the page in a browser")
+    sp.add_argument("--models", default="results", help="folder searched for model.zip files (default results/)")
+    sp.add_argument("--seed", type=seed, default=1, help="the seed of every setup (default 1)")
+    sp.set_defaults(func=cmd_view)
 
     sp = sub.add_parser("snapshot", help="the world at a tick, as a PNG")
     config_args(sp)

@@ -682,6 +682,11 @@ impl PyWorld {
     fn scenario<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         views::scenario(py, self.world.simulation())
     }
+    /// Place a human beacon at (pxcor, pycor) from now on; strength 0 removes it.
+    #[pyo3(signature = (pxcor, pycor, strength=3.0))]
+    fn set_beacon(&mut self, pxcor: i32, pycor: i32, strength: f64) -> PyResult<()> {
+        self.world.set_placed_beacon(pxcor, pycor, strength).map_err(to_py_err)
+    }
 }
 
 // ---- VecWorlds ---------------------------------------------------------------------------

@@ -133,6 +133,10 @@ impl EnvWorld {
     pub fn config(&self) -> &Config {
         self.sim.config()
     }
+    /// Place a human beacon now (see [`Simulation::set_placed_beacon`]).
+    pub fn set_placed_beacon(&mut self, pxcor: i32, pycor: i32, strength: f64) -> Result<()> {
+        self.sim.set_placed_beacon(pxcor, pycor, strength)
+    }
     /// The seed the current episode started from.
     pub fn episode_seed(&self) -> u64 {
         episode_seed(self.base_seed, self.episode)
