@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -73,11 +74,11 @@ def mpe2_simple_spread_rate(num_agents: int = 25) -> float | None:
     return best_rate(step, seconds=1.0, trials=2)
 
 
-def vec_env_rate(num_worlds: int, num_carriers: int = 25, threads: int = 0) -> float:
+def vec_env_rate(num_worlds: int, num_carriers: int = 25, threads: int = 0, **overrides: Any) -> float:
     """Agent-steps/s of the VecEnv driven from Python with random actions."""
     from xsycon_env.vector import VecEnv
 
-    v = VecEnv(num_worlds=num_worlds, num_carriers=num_carriers, threads=threads)
+    v = VecEnv(num_worlds=num_worlds, num_carriers=num_carriers, threads=threads, **overrides)
     v.reset()
     table = np.random.default_rng(0).integers(0, 7, size=(16, v.num_agents)).astype(np.int64)
     k = [0]
@@ -130,6 +131,16 @@ def main(which: list[str] | None = None) -> None:
             r = vec_env_rate(n)
             base = base or r
             print(f"  N = {n:3d}  {r:>12,.0f}   ({r / base:.1f}x of N = 1)")
+        # A large world (the scale issue's check): 257 x 257, 1,600 carriers (the paper's
+        # carriers per patch), arrivals and active demands scaled with the area, 4 worlds,
+        # against the paper's world with the same 6,400 agents in all, in the same run.
+        area = 257**2 / 33**2
+        big = dict(world_width=257, world_height=257, p_new_de=min(1.0, 0.03 * area), max_active_des=round(30 * area))
+        large = vec_env_rate(4, 1600, **big)
+        small = vec_env_rate(256, 25)
+        print("VecEnv, large worlds (agent-steps/s)")
+        ratio = f"{large / small:.2f}x of 33^2, C = 25, N = 256: {small:,.0f}"
+        print(f"  257^2, C = 1600, N = 4   {large:>12,.0f}   ({ratio})")
         print("VecEnv, sequential turns (one call per carrier turn), C = 25, random actions (agent-steps/s)")
         for n in (1, 16, 64, 256):
             t = vec_env_turn_rate(n)

@@ -31,16 +31,19 @@ def _heat(phi: np.ndarray) -> np.ndarray:
     return (rgba[..., :3] * 255).astype(np.uint8)
 
 
-def frame(world: Any, cell_px: int = CELL_PX) -> np.ndarray:
+def frame(world: Any, cell_px: int | None = None) -> np.ndarray:
     """An (H * cell_px, W * cell_px, 3) uint8 picture of a World or Simulation:
     phi_de as heat, blocked cells grey, demands as squares (red before first contact,
     yellow once the beacon is on), carriers as cyan dots; with scenario rules, walls
     (blue-grey), stations (green), placed beacons (magenta) and failed carriers (red).
-    North is up."""
+    North is up. ``cell_px`` defaults to :data:`CELL_PX`, less for a large world so
+    that the picture stays about 1,000 pixels wide (1 pixel per patch from 86 x 86 on)."""
     # Array row 0 is min_pycor (south); image row 0 is the top (north): flip the rows,
     # as to_pixel below does for carriers and demands.
     phi = np.asarray(world.phi_de)[::-1]
     h, w = phi.shape
+    if cell_px is None:
+        cell_px = max(1, min(CELL_PX, 1024 // max(h, w)))
     img = _heat(phi)
     img[np.asarray(world.blocked)[::-1]] = BLOCKED_RGB
     scen = world.scenario
@@ -76,7 +79,13 @@ def frame(world: Any, cell_px: int = CELL_PX) -> np.ndarray:
         img[max(y1 - t, 0) : y1, max(x0, 0) : x1] = colour
     carriers = np.asarray(world.carriers)
     failed = np.asarray(scen["failed"], dtype=bool)
-    if len(carriers):
+    if len(carriers) and cell_px <= 3:
+        # Small patches: one pixel per carrier, set all at once.
+        cols = np.clip(((carriers[:, 0] - min_px + 0.5) * cell_px).astype(int), 0, img.shape[1] - 1)
+        rows = np.clip(((h - (carriers[:, 1] - min_py + 0.5)) * cell_px).astype(int), 0, img.shape[0] - 1)
+        img[rows, cols] = CARRIER_RGB
+        img[rows[failed], cols[failed]] = FAILED_RGB
+    elif len(carriers):
         yy, xx = np.mgrid[0 : img.shape[0], 0 : img.shape[1]]
         radius = max(1.5, cell_px * 0.3)
         for (x, y), down in zip(carriers[:, :2], failed):

@@ -60,8 +60,11 @@ pub struct Fields {
     pub(crate) de: Vec<f64>,
     pub(crate) hz: Vec<f64>,
     scratch: DiffusionScratch,
-    /// The field before this tick's transport (only with walls or wind).
+    /// phi_hz's own scratch when the two fields are updated at once (large worlds).
+    scratch_hz: DiffusionScratch,
+    /// The field before this tick's transport (only with walls or wind), per field.
     prev: Vec<f64>,
+    prev_hz: Vec<f64>,
     /// Sum and sum of squares of phi_de after the last update.
     pub(crate) de_sums: (f64, f64),
 }
@@ -73,35 +76,80 @@ impl Fields {
             de: vec![0.0; num_patches],
             hz: vec![0.0; num_patches],
             scratch: DiffusionScratch::new(num_patches),
+            scratch_hz: DiffusionScratch::new(0),
             prev: Vec::new(),
+            prev_hz: Vec::new(),
             de_sums: (0.0, 0.0),
         }
     }
 
-    /// SPEC 4.1-4.3: decay, leak, and the hazard reseed on `hazard_sources` (the
-    /// blocked patches). The demand sources (4.4) are written by [`crate::demands`].
-    pub(crate) fn decay(&mut self, cfg: &Config, hazard_sources: &[bool]) {
-        decay_demand(&mut self.de, 1.0 - cfg.decay_de, cfg.leak_de);
-        decay_hazard(&mut self.hz, 1.0 - cfg.decay_hz, hazard_sources, cfg.hz_source);
-    }
-
-    /// SPEC 4.5: diffusion of phi_de, then of phi_hz; with a map, no flux into or out of
-    /// walls, and with `[wind]` the upwind advection term (docs/scenarios.md).
-    pub(crate) fn transport(&mut self, cfg: &Config, torus: &Torus, ticks: u32, map: Option<&Map>) {
+    /// The field update of SPEC 4, in its order: decay and leak of phi_de, decay of
+    /// phi_hz and its reseed on `hazard_sources` (the blocked patches), the demand sources
+    /// (`write_sources`, owned by [`crate::demands`]), then transport of phi_de and of
+    /// phi_hz (SPEC 4.5; with a map no flux through walls, with `[wind]` advection).
+    ///
+    /// The two fields never read each other here, so a large world updates them on two
+    /// threads at once; each field's arithmetic is the same in the same order either way,
+    /// so the result is bit for bit the same whatever the thread count.
+    pub(crate) fn update(
+        &mut self,
+        cfg: &Config,
+        torus: &Torus,
+        ticks: u32,
+        map: Option<&Map>,
+        hazard_sources: &[bool],
+        write_sources: impl FnOnce(&mut [f64]) + Send,
+    ) {
         let wind = cfg.wind.as_ref().map(|w| w.velocity(ticks));
-        for (v, d) in [(&mut self.de, cfg.diff_de), (&mut self.hz, cfg.diff_hz)] {
-            if map.is_none() && wind.is_none() {
-                diffuse(v, torus.width, d, cfg.diffusion, &mut self.scratch);
-                continue;
+        let demand = |de: &mut Vec<f64>, scratch: &mut DiffusionScratch, prev: &mut Vec<f64>| {
+            decay_demand(de, 1.0 - cfg.decay_de, cfg.leak_de);
+            write_sources(de);
+            transport_one(de, cfg.diff_de, cfg, torus, map, wind, scratch, prev);
+            // phi_de does not change again before this tick's statistics are sampled.
+            sum_and_sumsq(de)
+        };
+        let hazard = |hz: &mut Vec<f64>, scratch: &mut DiffusionScratch, prev: &mut Vec<f64>| {
+            decay_hazard(hz, 1.0 - cfg.decay_hz, hazard_sources, cfg.hz_source);
+            transport_one(hz, cfg.diff_hz, cfg, torus, map, wind, scratch, prev);
+        };
+        if crate::scale::is_large(self.de.len()) {
+            if self.scratch_hz.rows.len() != self.hz.len() {
+                self.scratch_hz = DiffusionScratch::new(self.hz.len());
             }
-            self.prev.clear();
-            self.prev.extend_from_slice(v);
-            diffuse(v, torus.width, d, cfg.diffusion, &mut self.scratch);
-            transport::fix_and_advect(v, &self.prev, torus, d, cfg.diffusion, map, wind);
+            let (de, hz) = (&mut self.de, &mut self.hz);
+            let (s_de, s_hz) = (&mut self.scratch, &mut self.scratch_hz);
+            let (p_de, p_hz) = (&mut self.prev, &mut self.prev_hz);
+            let (sums, ()) = rayon::join(|| demand(de, s_de, p_de), || hazard(hz, s_hz, p_hz));
+            self.de_sums = sums;
+        } else {
+            // The same steps one field after the other (SPEC 4 lists phi_hz's decay before
+            // phi_de's sources, but neither reads the other field, so no value changes).
+            self.de_sums = demand(&mut self.de, &mut self.scratch, &mut self.prev);
+            hazard(&mut self.hz, &mut self.scratch, &mut self.prev);
         }
-        // phi_de does not change again before this tick's statistics are sampled.
-        self.de_sums = sum_and_sumsq(&self.de);
     }
+}
+
+/// SPEC 4.5 for one field with share `d`, plus the wall and wind corrections.
+#[allow(clippy::too_many_arguments)]
+fn transport_one(
+    v: &mut [f64],
+    d: f64,
+    cfg: &Config,
+    torus: &Torus,
+    map: Option<&Map>,
+    wind: Option<(f64, f64)>,
+    scratch: &mut DiffusionScratch,
+    prev: &mut Vec<f64>,
+) {
+    if map.is_none() && wind.is_none() {
+        diffuse(v, torus.width, d, cfg.diffusion, scratch);
+        return;
+    }
+    prev.clear();
+    prev.extend_from_slice(v);
+    diffuse(v, torus.width, d, cfg.diffusion, scratch);
+    transport::fix_and_advect(v, prev, torus, d, cfg.diffusion, map, wind);
 }
 
 #[inline(always)]

@@ -12,6 +12,24 @@ use rand::RngExt;
 /// "No carrier": the end of a patch's list in the spatial index.
 const NONE: u32 = u32::MAX;
 
+/// How many turns ahead the carrier's own data, then its neighbourhood, is prefetched.
+const PREFETCH_FAR: usize = 16;
+const PREFETCH_NEAR: usize = 8;
+const PREFETCH_NEIGHBOURS: usize = 4;
+
+/// Ask the CPU to bring the cache line of `v` closer. A hint only: it never faults and
+/// changes no value, so results are the same with and without it.
+#[inline(always)]
+fn prefetch<T>(v: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetching reads nothing architecturally; `v` is a valid reference anyway.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch(v as *const T as *const i8, std::arch::x86_64::_MM_HINT_T0)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = v;
+}
+
 /// A carrier's action in the environment (SPEC 7 moves, chosen by a policy).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
@@ -413,6 +431,46 @@ impl Fleet {
             (c.hx, c.hy) = (dx * inv, dy * inv);
         }
         self.advance_if_free(i, cx);
+    }
+
+    /// Before the `k`-th turn of this tick's order in a large world: prefetch the carrier
+    /// of turn k + PREFETCH_FAR and the neighbourhood of the carrier of turn
+    /// k + PREFETCH_NEAR (the rows above, at and below its patch in every per-patch array a
+    /// turn reads). Those carriers have not moved yet, so the addresses are exact.
+    #[inline]
+    pub(crate) fn prefetch_turn(&self, k: usize, cx: &TurnContext<'_>) {
+        if let Some(&j) = self.order.get(k + PREFETCH_FAR) {
+            prefetch(&self.carrier_patch[j as usize]);
+            prefetch(&self.carriers[j as usize]);
+        }
+        if let Some(&j) = self.order.get(k + PREFETCH_NEAR) {
+            let p = self.carrier_patch[j as usize] as usize;
+            let w = cx.torus.width;
+            let n = self.patch_head.len();
+            let rows = [if p >= w { p - w } else { p + n - w }, p, if p + w < n { p + w } else { p + w - n }];
+            for r in rows {
+                prefetch(&self.patch_head[r]);
+                prefetch(&self.patch_count[r]);
+                prefetch(&cx.phi_de[r]);
+                prefetch(&cx.phi_hz[r]);
+                prefetch(&cx.blocked[r]);
+            }
+            prefetch(&cx.torus.neighbours4[p]);
+            prefetch(&cx.torus.block9[p]);
+            prefetch(&cx.coverage.bin_of_patch[p]);
+        }
+        // Then the carriers the separation check of turn k + PREFETCH_NEIGHBOURS will read:
+        // the first on each patch of its 3 x 3 block (whose heads are cached by now).
+        if let Some(&j) = self.order.get(k + PREFETCH_NEIGHBOURS) {
+            let p = self.carrier_patch[j as usize] as usize;
+            for &q in &cx.torus.block9[p] {
+                let head = self.patch_head[q as usize];
+                if head != NONE {
+                    prefetch(&self.carriers[head as usize]);
+                    prefetch(&self.next_on_patch[head as usize]);
+                }
+            }
+        }
     }
 
     /// The greedy X-SYCON controller's turn for carrier `i` (SPEC 7).

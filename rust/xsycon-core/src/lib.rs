@@ -18,6 +18,7 @@ pub mod metrics;
 pub mod reference;
 pub mod rng;
 pub mod runner;
+pub mod scale;
 pub mod scenario;
 pub mod sensing;
 pub mod sim;

@@ -23,9 +23,19 @@ pub fn scenario_bytes_per_patch(cfg: &Config) -> u64 {
     map + prev + cfg.battery.is_some() as u64 * 4 + cfg.hotspots.is_some() as u64 * 8
 }
 
+/// Bytes per patch a large world adds: phi_hz's own diffusion scratch, for the two
+/// fields updated at once (src/scale.rs).
+pub fn large_world_bytes_per_patch(cfg: &Config) -> u64 {
+    if crate::scale::is_large(cfg.num_patches()) {
+        8
+    } else {
+        0
+    }
+}
+
 /// Estimated bytes of one world of `cfg` (a [`crate::Simulation`]).
 pub fn world_bytes(cfg: &Config) -> u64 {
-    cfg.num_patches() as u64 * (BYTES_PER_PATCH + scenario_bytes_per_patch(cfg))
+    cfg.num_patches() as u64 * (BYTES_PER_PATCH + scenario_bytes_per_patch(cfg) + large_world_bytes_per_patch(cfg))
         + cfg.num_carriers as u64 * BYTES_PER_CARRIER
         + cfg.max_active_des as u64 * BYTES_PER_DEMAND
         + 4096
@@ -83,5 +93,14 @@ mod tests {
         assert!(check_fits(b as u128, "one world").is_ok());
         let e = check_fits(b as u128 * 1_000_000_000, "a VecEnv of 1e9 worlds").unwrap_err().to_string();
         assert!(e.contains("a VecEnv of 1e9 worlds") && e.contains("GB"), "{e}");
+    }
+
+    #[test]
+    fn the_largest_world_of_the_scale_table_fits_easily() {
+        // 2049 x 2049 with 400,000 carriers: about 0.43 GB, far below this machine's 24 GB.
+        let t: toml::Table =
+            "world_width = 2049\nworld_height = 2049\nnum_carriers = 400000\nmax_active_des = 116000".parse().unwrap();
+        let b = world_bytes(&Config::from_table(t).unwrap());
+        assert!((3.5e8..6e8).contains(&(b as f64)), "{b}");
     }
 }

@@ -102,9 +102,9 @@ impl Simulation {
 
     /// SPEC 4: decay and reseed, the sources (demands and placed beacons), transport.
     fn update_fields(&mut self) {
-        self.fields.decay(&self.cfg, &self.hazards.blocked);
-        self.demands.write_sources(&self.cfg, self.ticks, &mut self.fields.de);
-        self.fields.transport(&self.cfg, &self.torus, self.ticks, self.map.as_ref());
+        let (cfg, ticks, demands) = (&self.cfg, self.ticks, &mut self.demands);
+        let sources = |de: &mut [f64]| demands.write_sources(cfg, ticks, de);
+        self.fields.update(cfg, &self.torus, ticks, self.map.as_ref(), &self.hazards.blocked, sources);
     }
 
     /// SPEC 6.3: an arrival (if fewer than max_active_des are active), then a hazard
@@ -175,8 +175,12 @@ impl Simulation {
     pub fn move_greedy(&mut self) {
         self.metrics.clear_credit();
         self.fleet.shuffle_order(&mut self.rng);
+        let large = crate::scale::is_large(self.torus.num_patches());
         let (fleet, mut cx) = self.turn_context();
         for k in 0..fleet.order.len() {
+            if large {
+                fleet.prefetch_turn(k, &cx);
+            }
             let i = fleet.order[k] as usize;
             fleet.greedy_turn(i, &mut cx);
         }

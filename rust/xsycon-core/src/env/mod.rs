@@ -215,58 +215,21 @@ impl EnvWorld {
             return Err(Error::Input(format!("observation buffer holds {} values, expected {c} x {d}", out.len())));
         }
         let scales = ObservationScales::of(self.sim.config());
-        for (i, row) in out.chunks_exact_mut(d).enumerate() {
-            self.write_row(i, row, &scales);
+        if scales.noise.is_none() && scales.sensor.is_none() && c >= PARALLEL_OBS_CARRIERS {
+            // No sensor draws: the rows are independent, so a large swarm writes them on
+            // all threads (the same values as one at a time).
+            use rayon::prelude::*;
+            let sim = &self.sim;
+            out.par_chunks_exact_mut(d).enumerate().for_each(|(i, row)| {
+                let mut unused = noise_rng(0);
+                write_row(sim, i, row, &scales, &mut unused);
+            });
+        } else {
+            for (i, row) in out.chunks_exact_mut(d).enumerate() {
+                write_row(&self.sim, i, row, &scales, &mut self.noise_rng);
+            }
         }
         Ok(())
-    }
-
-    /// Write carrier `i`'s observation into `row` (observation_size values): the von
-    /// Neumann sample of its patch and neighbours, crowded, and the optional features.
-    /// A failed carrier (`[failures]`) senses nothing: its row is all zeros.
-    fn write_row(&mut self, i: usize, row: &mut [f32], scales: &ObservationScales) {
-        let sim = &self.sim;
-        let cfg = sim.config();
-        if sim.carrier_failed(i) {
-            row.fill(0.0);
-            return;
-        }
-        let (phi_de, phi_hz, blocked, counts) = (sim.phi_de(), sim.phi_hz(), sim.obstructed(), sim.patch_counts());
-        let torus = sim.torus();
-        let here = sim.carrier_patch(i);
-        let nb = torus.neighbours4[here];
-        let cells = [here, nb[0] as usize, nb[1] as usize, nb[2] as usize, nb[3] as usize];
-        for (k, &p) in cells.iter().enumerate() {
-            let (mut de, mut hz) = (phi_de[p], phi_hz[p]);
-            if let Some(s) = &scales.sensor {
-                (de, hz) = s.sense(de, hz, &mut self.noise_rng);
-            }
-            if let Some(n) = &scales.noise {
-                de = (de + n.sample(&mut self.noise_rng)).max(0.0);
-                hz = (hz + n.sample(&mut self.noise_rng)).max(0.0);
-            }
-            let others = counts[p] - (k == 0) as u32;
-            row[4 * k] = (de * scales.de) as f32;
-            row[4 * k + 1] = (hz * scales.hz) as f32;
-            row[4 * k + 2] = blocked[p] as u8 as f32;
-            row[4 * k + 3] = (others as f64 * scales.count) as f32;
-        }
-        row[20] = sim.crowded(i) as u8 as f32;
-        let mut j = 21;
-        if cfg.observation.heading {
-            let c = &sim.carriers()[i];
-            row[j] = c.hx as f32;
-            row[j + 1] = c.hy as f32;
-            j += 2;
-        }
-        if cfg.observation.demands_nearby {
-            let c = &sim.carriers()[i];
-            row[j] = sim.demands_within(c.x, c.y) as f32;
-            j += 1;
-        }
-        if cfg.observation.battery {
-            row[j] = sim.carrier_charge(i) as f32;
-        }
     }
 
     /// The global state for centralised critics: [`STATE_CHANNELS`] x height x width.
@@ -349,6 +312,56 @@ impl ObservationScales {
         ObservationScales { de, hz, count, noise, sensor: crate::sensing::Sensor::of(cfg) }
     }
 }
+
+/// Write carrier `i`'s observation into `row` (observation_size values): the von
+/// Neumann sample of its patch and neighbours, crowded, and the optional features.
+/// A failed carrier (`[failures]`) senses nothing: its row is all zeros.
+fn write_row(sim: &Simulation, i: usize, row: &mut [f32], scales: &ObservationScales, rng: &mut Pcg64) {
+    let cfg = sim.config();
+    if sim.carrier_failed(i) {
+        row.fill(0.0);
+        return;
+    }
+    let (phi_de, phi_hz, blocked, counts) = (sim.phi_de(), sim.phi_hz(), sim.obstructed(), sim.patch_counts());
+    let torus = sim.torus();
+    let here = sim.carrier_patch(i);
+    let nb = torus.neighbours4[here];
+    let cells = [here, nb[0] as usize, nb[1] as usize, nb[2] as usize, nb[3] as usize];
+    for (k, &p) in cells.iter().enumerate() {
+        let (mut de, mut hz) = (phi_de[p], phi_hz[p]);
+        if let Some(s) = &scales.sensor {
+            (de, hz) = s.sense(de, hz, rng);
+        }
+        if let Some(n) = &scales.noise {
+            de = (de + n.sample(rng)).max(0.0);
+            hz = (hz + n.sample(rng)).max(0.0);
+        }
+        let others = counts[p] - (k == 0) as u32;
+        row[4 * k] = (de * scales.de) as f32;
+        row[4 * k + 1] = (hz * scales.hz) as f32;
+        row[4 * k + 2] = blocked[p] as u8 as f32;
+        row[4 * k + 3] = (others as f64 * scales.count) as f32;
+    }
+    row[20] = sim.crowded(i) as u8 as f32;
+    let mut j = 21;
+    if cfg.observation.heading {
+        let c = &sim.carriers()[i];
+        row[j] = c.hx as f32;
+        row[j + 1] = c.hy as f32;
+        j += 2;
+    }
+    if cfg.observation.demands_nearby {
+        let c = &sim.carriers()[i];
+        row[j] = sim.demands_within(c.x, c.y) as f32;
+        j += 1;
+    }
+    if cfg.observation.battery {
+        row[j] = sim.carrier_charge(i) as f32;
+    }
+}
+
+/// Swarms at least this large write their observations on all threads (without sensor noise).
+const PARALLEL_OBS_CARRIERS: usize = 2048;
 
 fn noise_rng(seed: u64) -> Pcg64 {
     // A stream of its own, so sensor noise never changes the dynamics.
@@ -505,6 +518,28 @@ impl VecWorlds {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_large_swarm_writes_its_observations_in_parallel_with_the_same_values() {
+        let cfg: toml::Table =
+            "world_width = 101\nworld_height = 101\nnum_carriers = 2500\nhazard = 0.1".parse().unwrap();
+        let mut w = EnvWorld::new(Config::from_table(cfg).unwrap(), 3).unwrap();
+        let (c, d) = (w.num_carriers(), observation_size(w.config()));
+        assert!(c >= PARALLEL_OBS_CARRIERS);
+        let mut rewards = vec![0.0; c];
+        for _ in 0..20 {
+            w.step(&vec![1; c], &mut rewards).unwrap();
+        }
+        let mut parallel = vec![0.0f32; c * d];
+        w.write_observations(&mut parallel).unwrap();
+        let scales = ObservationScales::of(w.config());
+        let mut one_by_one = vec![0.0f32; c * d];
+        for (i, row) in one_by_one.chunks_exact_mut(d).enumerate() {
+            write_row(&w.sim, i, row, &scales, &mut noise_rng(0));
+        }
+        assert_eq!(parallel, one_by_one);
+        assert!(parallel.iter().any(|&v| v > 0.0));
+    }
 
     #[test]
     fn rewards_are_the_weighted_credit_by_hand() {

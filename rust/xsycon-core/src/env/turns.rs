@@ -4,7 +4,7 @@
 //! carriers before it. Service, statistics and the next tick's updates run after the
 //! tick's last carrier; rewards are those of the simultaneous mode, per tick.
 
-use super::{observation_size, world_seed, EnvWorld, ObservationScales, StepEnd, VecWorlds};
+use super::{observation_size, world_seed, write_row, EnvWorld, ObservationScales, StepEnd, VecWorlds};
 use crate::config::Turns;
 use crate::error::{Error, Result};
 use crate::sim::{Action, EndReason};
@@ -46,7 +46,7 @@ impl EnvWorld {
             )));
         }
         let scales = ObservationScales::of(self.sim.config());
-        self.write_row(i, out, &scales);
+        write_row(&self.sim, i, out, &scales, &mut self.noise_rng);
         Ok(())
     }
 

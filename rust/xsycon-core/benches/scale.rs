@@ -1,0 +1,88 @@
+//! Cost per tick as the world and the swarm grow (docs/benchmarks.md, "Scale").
+//!
+//! `cargo bench --bench scale` prints, for each size, ticks per second of one simulation
+//! with the built-in controller and the cost in ns per (cell + carrier) per tick, the
+//! paper's world (33 x 33, C = 25) measured in the same run as the baseline of the ratio.
+//! p_new_de and max_active_des scale with the area (p_new_de capped at 1, SPEC's one
+//! arrival per tick). `cargo bench --bench scale -- 1025` runs the sizes whose world
+//! side matches; `XSYCON_THREADS` sets the core's thread count (default: all cores).
+use std::time::Instant;
+use xsycon_core::{Config, Simulation};
+
+fn config(side: u32, carriers: u32) -> Config {
+    let area = (side * side) as f64 / (33.0 * 33.0);
+    Config {
+        world_width: side,
+        world_height: side,
+        num_carriers: carriers,
+        hazard: 0.15,
+        kappa: 1.2,
+        p_new_de: (0.03 * area).min(1.0),
+        max_active_des: (30.0 * area).round() as u32,
+        de_quota: 0,
+        max_ticks: u32::MAX,
+        ..Default::default()
+    }
+}
+
+/// Best-of-3 seconds per tick over `ticks` ticks, after `warm` ticks of warm-up.
+fn seconds_per_tick(side: u32, carriers: u32, warm: u32, ticks: u32) -> f64 {
+    let mut sim = Simulation::new(config(side, carriers), 1, false).unwrap();
+    for _ in 0..warm {
+        sim.step();
+    }
+    (0..3)
+        .map(|_| {
+            let t0 = Instant::now();
+            for _ in 0..ticks {
+                sim.step();
+            }
+            t0.elapsed().as_secs_f64() / ticks as f64
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn main() {
+    let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let sizes: &[(u32, u32)] = &[
+        (33, 10),
+        (33, 25),
+        (33, 100),
+        (129, 400),
+        (257, 1_600),
+        (513, 6_400),
+        (1025, 25_600),
+        (1025, 100_000),
+        (2049, 100_000),
+        (2049, 400_000),
+    ];
+    // The baseline: the paper's world, best of two measurements (one now, one after the
+    // rest), so that a slow moment of this shared machine does not set the ratio.
+    let paper = || seconds_per_tick(33, 25, 500, 20_000) / (33.0 * 33.0 + 25.0);
+    let first = paper();
+    let mut rows = Vec::new();
+    println!("{:>6} {:>8} {:>12} {:>12} {:>8}", "world", "carriers", "ticks/s", "ns/entity", "vs 33^2");
+    for &(side, c) in sizes {
+        if !filter.is_empty() && !filter.iter().any(|f| *f == side.to_string()) {
+            continue;
+        }
+        let cells = (side * side) as f64;
+        let ticks = ((2e7 / (cells + c as f64)) as u32).clamp(5, 20_000);
+        let warm = (ticks / 4).max(20);
+        let s = seconds_per_tick(side, c, warm, ticks);
+        rows.push((side, c, s, s / (cells + c as f64)));
+    }
+    let base = first.min(paper());
+    println!(
+        "cost per tick, one simulation, built-in greedy controller (baseline 33^2, C = 25: {:.2} ns per entity)",
+        base * 1e9
+    );
+    println!(
+        "{:>6} {:>8} {:>12} {:>12} {:>8} {:>9}",
+        "world", "carriers", "ticks/s", "ns/entity", "vs 33^2", "C/patch"
+    );
+    for (side, c, s, per) in rows {
+        let density = c as f64 / (side * side) as f64;
+        println!("{:>5}^2 {:>8} {:>12.1} {:>12.2} {:>7.2}x {:>9.3}", side, c, 1.0 / s, per * 1e9, per / base, density);
+    }
+}

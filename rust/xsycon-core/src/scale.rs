@@ -1,0 +1,27 @@
+//! When the large-world paths switch on (docs/benchmarks.md, "Scale"): from this many
+//! patches, a tick prefetches what the coming carrier turns read and updates phi_de and
+//! phi_hz on two threads. Both paths give bit for bit the results of the plain ones (a
+//! prefetch is only a hint; each field's arithmetic is unchanged), which the tests check
+//! by moving the threshold; below it the arrays fit in the caches and the plain paths are
+//! faster.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+static LARGE_WORLD_PATCHES: AtomicUsize = AtomicUsize::new(1 << 16);
+
+/// Whether a world of `num_patches` takes the large-world paths.
+#[inline]
+pub fn is_large(num_patches: usize) -> bool {
+    num_patches >= LARGE_WORLD_PATCHES.load(Ordering::Relaxed)
+}
+
+/// Take the large-world paths from `num_patches` patches on (0: always; usize::MAX:
+/// never). For tests and benchmarks; results do not depend on it.
+pub fn set_large_world_patches(num_patches: usize) {
+    LARGE_WORLD_PATCHES.store(num_patches, Ordering::Relaxed);
+}
+
+/// The current threshold.
+pub fn large_world_patches() -> usize {
+    LARGE_WORLD_PATCHES.load(Ordering::Relaxed)
+}

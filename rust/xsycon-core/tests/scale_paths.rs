@@ -1,0 +1,63 @@
+//! The large-world paths (prefetching turns, the two fields on two threads; src/scale.rs)
+//! give bit for bit the runs of the plain paths, on random small worlds with and without
+//! walls and wind, whatever the thread count.
+
+use proptest::prelude::*;
+use xsycon_core::{scale, Config, Simulation};
+
+/// A run's whole observable outcome: metrics, final positions and both fields, as bits.
+fn fingerprint(cfg: &Config, seed: u64) -> (String, Vec<u64>) {
+    let mut sim = Simulation::new(cfg.clone(), seed, false).unwrap();
+    let s = sim.run();
+    let mut bits: Vec<u64> = sim.carriers().iter().flat_map(|c| [c.x.to_bits(), c.y.to_bits()]).collect();
+    bits.extend(sim.phi_de().iter().chain(sim.phi_hz()).map(|v| v.to_bits()));
+    (format!("{s:?}"), bits)
+}
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
+}
+
+fn world() -> impl Strategy<Value = (toml::Table, u64)> {
+    (5u32..40, 5u32..40, 1u32..30, 0.0f64..0.3, 0.0f64..0.25, any::<bool>(), any::<u64>()).prop_map(
+        |(w, h, c, hazard, wind, walls, seed)| {
+            let mut t: toml::Table =
+                format!("world_width = {w}\nworld_height = {h}\nhazard = {hazard}\nmax_ticks = 300\np_new_de = 0.1\n")
+                    .parse()
+                    .unwrap();
+            t.insert("num_carriers".into(), toml::Value::Integer(c.min(w * h / 8).max(1) as i64));
+            t.insert("max_active_des".into(), toml::Value::Integer(((w * h) / 20).max(1) as i64));
+            if wind > 0.0 {
+                t.insert(
+                    "wind".into(),
+                    toml::Value::Table(format!("speed = {wind}\nturn_rate = 3.0").parse().unwrap()),
+                );
+            }
+            if walls {
+                t.insert("map".into(), toml::Value::Table("bounded = true".parse().unwrap()));
+                t.insert("service_radius".into(), toml::Value::Float(1.5));
+            }
+            (t, seed)
+        },
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    #[test]
+    fn large_world_paths_are_bit_identical_to_the_plain_ones((table, seed) in world()) {
+        // A random world too crowded for its walls and hazards is refused by validation.
+        let cfg = Config::from_table(table);
+        prop_assume!(cfg.is_ok());
+        let cfg = cfg.unwrap();
+        scale::set_large_world_patches(usize::MAX);
+        let plain = fingerprint(&cfg, seed);
+        scale::set_large_world_patches(0);
+        let one = in_pool(1, || fingerprint(&cfg, seed));
+        let two = in_pool(2, || fingerprint(&cfg, seed));
+        scale::set_large_world_patches(1 << 16);
+        prop_assert_eq!(&plain, &one);
+        prop_assert_eq!(&plain, &two);
+    }
+}

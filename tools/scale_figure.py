@@ -1,0 +1,64 @@
+"""The scaling figure of docs/benchmarks.md: cost per (cell + carrier) per tick from the
+paper's 33 x 33 world to 2049 x 2049 and 400,000 carriers.
+
+    python tools/scale_figure.py [--out docs/img/scale.png]
+
+Runs `cargo bench --bench scale` (about 3 minutes), prints its table and draws it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+ROW = re.compile(r"^\s*(\d+)\^2\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x\s+([\d.]+)")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="docs/img/scale.png")
+    args = p.parse_args()
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        ["cargo", "bench", "-q", "--bench", "scale"], cwd=root, capture_output=True, text=True, check=True
+    ).stdout
+    print(out)
+    rows = [tuple(float(g) for g in m.groups()) for m in map(ROW.match, out.splitlines()) if m]
+    base = float(re.search(r"C = 25: ([\d.]+) ns", out).group(1))
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    for side in sorted({r[0] for r in rows}):
+        pts = [r for r in rows if r[0] == side]
+        ax.plot([r[0] ** 2 + r[1] for r in pts], [r[3] for r in pts], "o-", label=f"{int(side)}^2 world")
+        for r in pts:
+            ax.annotate(
+                f"C={int(r[1]):,}\n{r[2]:,.0f} ticks/s",
+                (r[0] ** 2 + r[1], r[3]),
+                fontsize=6,
+                textcoords="offset points",
+                xytext=(4, 4),
+            )
+    ax.axhline(base, color="k", lw=0.8, ls="--", label=f"paper's world (33^2, C = 25): {base:.1f} ns")
+    ax.axhline(3 * base, color="r", lw=0.8, ls=":", label="3x the paper's world (the target)")
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="cells + carriers",
+        ylabel="ns per (cell + carrier) per tick",
+        title="Cost per entity and tick, one simulation, built-in controller (2-core machine)",
+    )
+    ax.legend(fontsize=7, loc="upper left")
+    fig.text(0.01, 0.005, "python tools/scale_figure.py  (cargo bench --bench scale)", fontsize=6, color="gray")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=130, bbox_inches="tight")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
