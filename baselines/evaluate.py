@@ -33,10 +33,13 @@ RANDOM_NOTE = (
 
 def policy_label(policy: str) -> str:
     """A short name for a policy: ``greedy``, ``random``, or a model's folder name
-    (``results/ppo_baseline_40M/model.zip`` -> ``ppo_baseline_40M``)."""
+    (``results/ppo_baseline_40M/model.zip`` -> ``ppo_baseline_40M``; an RLlib run's
+    ``runs/rllib_ppo/checkpoint`` -> ``rllib_ppo``)."""
     p = Path(policy)
     if p.suffix in (".zip", ".json") and p.name.startswith("model"):
         return p.parent.name or p.stem
+    if p.name.startswith("checkpoint") and p.is_dir():
+        return p.resolve().parent.name
     return p.stem if p.suffix else policy
 
 

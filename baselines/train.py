@@ -23,17 +23,23 @@ PPO_KEYS = {
 }
 
 
-def load_training_config(path: str | Path) -> dict[str, Any]:
-    """Read a training TOML: [env] (base config + overrides), [vec], [ppo], [train]."""
-    path = Path(path)
+def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
+    """A training TOML as a dict, with only the given top-level tables allowed."""
     with open(path, "rb") as f:
         try:
             cfg = tomllib.load(f)
         except tomllib.TOMLDecodeError as e:
             raise ValueError(f"{path}: not valid TOML: {e}") from None
-    unknown = set(cfg) - {"env", "vec", "ppo", "train"}
+    unknown = set(cfg) - tables
     if unknown:
-        raise ValueError(f"{path}: unknown tables {sorted(unknown)}; expected env, vec, ppo, train")
+        raise ValueError(f"{path}: unknown tables {sorted(unknown)}; expected {', '.join(sorted(tables))}")
+    return cfg
+
+
+def load_training_config(path: str | Path) -> dict[str, Any]:
+    """Read a training TOML: [env] (base config + overrides), [vec], [ppo], [train]."""
+    path = Path(path)
+    cfg = read_tables(path, {"env", "vec", "ppo", "train"})
     ppo = dict(cfg.get("ppo", {}))
     bad = set(ppo) - PPO_KEYS - {"policy", "net_arch"}
     if bad:
@@ -49,6 +55,20 @@ def load_training_config(path: str | Path) -> dict[str, Any]:
             raise ValueError(f"{path}: unknown [{section}] keys {sorted(bad)}; expected {sorted(keys)}")
     cfg["_path"] = path
     return cfg
+
+
+def prepare_run(cfg: dict[str, Any], out_dir, total_timesteps, seed, default_out: str):
+    """The output folder (made), seed, budget and env Config of a training run, with the
+    exact env config and the training file saved in the folder."""
+    tr = cfg.get("train", {})
+    out = Path(out_dir or tr.get("out_dir", default_out))
+    out.mkdir(parents=True, exist_ok=True)
+    seed = int(seed if seed is not None else tr.get("seed", 0))
+    total = int(total_timesteps or tr.get("total_timesteps", 1_000_000))
+    env_cfg = env_config(cfg)
+    (out / "env.toml").write_text(env_cfg.to_toml())
+    shutil.copyfile(cfg["_path"], out / "train.toml")
+    return out, seed, total, env_cfg
 
 
 def env_config(cfg: dict[str, Any]):
@@ -108,13 +128,7 @@ def train(
 
     cfg = load_training_config(config_path)
     vec, ppo, tr = cfg.get("vec", {}), dict(cfg.get("ppo", {})), cfg.get("train", {})
-    out = Path(out_dir or tr.get("out_dir", "runs/train"))
-    out.mkdir(parents=True, exist_ok=True)
-    seed = int(seed if seed is not None else tr.get("seed", 0))
-    total = int(total_timesteps or tr.get("total_timesteps", 1_000_000))
-    env_cfg = env_config(cfg)
-    (out / "env.toml").write_text(env_cfg.to_toml())
-    shutil.copyfile(cfg["_path"], out / "train.toml")
+    out, seed, total, env_cfg = prepare_run(cfg, out_dir, total_timesteps, seed, "runs/train")
 
     venv = XSyconVecEnv(
         env_cfg,

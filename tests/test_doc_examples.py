@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = {"README.md": 3, "docs/integrations.md": 5}  # page: at least this many examples
+PAGES = {"README.md": 3, "docs/integrations.md": 6}  # page: at least this many examples
 EXAMPLES = [
     (page, k, code)
     for page in PAGES

@@ -280,10 +280,16 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from baselines.train import train
     from xsycon_env import find_config
 
-    out = train(find_config(args.config), out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed)
+    path = find_config(args.config)
+    with open(path, "rb") as f:
+        rllib = "rllib" in tomllib.load(f)
+    if rllib:  # RLlib's multi-agent PPO (on a local Ray or a cluster)
+        from baselines.rllib_train import train_rllib as train
+    else:  # Stable-Baselines3 over the Rust VecEnv
+        from baselines.train import train
+    out = train(path, out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed)
     print(f"model: {out}")
     return 0
 

@@ -1,0 +1,148 @@
+"""Train a shared policy over all carriers with RLlib's multi-agent PPO (``xsycon train``
+on a config with an ``[rllib]`` table), on a Ray instance started on 127.0.0.1 or on a
+cluster (``[rllib] address``).
+
+The env is the PettingZoo ParallelEnv (``xsycon_v0``) through RLlib's
+``ParallelPettingZooEnv``; every carrier maps to one policy, ``shared``. The output
+folder holds ``checkpoint/`` (``Algorithm.save``), ``env.toml`` (the exact env config),
+``train.toml`` and ``progress.csv`` (agent-steps, wall time, mean episode return per
+iteration). ``baselines.learned.LearnedPolicy`` loads the checkpoint for ``xsycon eval``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+RLLIB_KEYS = {
+    "address",
+    "num_env_runners",
+    "rollout_fragment_length",
+    "train_batch_size",
+    "minibatch_size",
+    "num_epochs",
+    "lr",
+    "gamma",
+    "lambda_",
+    "entropy_coeff",
+    "net_arch",
+}
+POLICY = "shared"
+
+
+def load_rllib_config(path: str | Path) -> dict[str, Any]:
+    """Read an RLlib training TOML: [env] (base config + overrides), [rllib], [train]."""
+    from baselines.train import read_tables
+
+    path = Path(path)
+    cfg = read_tables(path, {"env", "rllib", "train"})
+    bad = set(cfg.get("rllib", {})) - RLLIB_KEYS
+    if bad:
+        raise ValueError(f"{path}: unknown [rllib] keys {sorted(bad)}; expected {sorted(RLLIB_KEYS)}")
+    bad = set(cfg.get("train", {})) - {"total_timesteps", "out_dir", "seed"}
+    if bad:
+        raise ValueError(f"{path}: unknown [train] keys {sorted(bad)}; expected out_dir, seed, total_timesteps")
+    cfg["_path"] = path
+    return cfg
+
+
+def train_rllib(
+    config_path: str | Path,
+    out_dir: str | Path | None = None,
+    total_timesteps: int | None = None,
+    seed: int | None = None,
+) -> Path:
+    """Train as the config says; returns the checkpoint folder. ``total_timesteps`` counts
+    agent-steps (one carrier's step), as for the SB3 trainer."""
+    try:
+        from ray.rllib.algorithms.ppo import PPOConfig
+        from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+        from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+        from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+        from ray.tune.registry import register_env
+    except ImportError as e:
+        raise ImportError("an [rllib] training config needs RLlib: pip install 'xsycon[rllib]'") from e
+    from tqdm.auto import tqdm
+
+    from baselines.train import prepare_run
+    from xsycon_env.progress import advance
+    from xsycon_env.ray_sweep import connect
+    from xsycon_env.xsycon_v0 import parallel_env
+
+    cfg = load_rllib_config(config_path)
+    rl = dict(cfg.get("rllib", {}))
+    out, seed, total, env_cfg = prepare_run(cfg, out_dir, total_timesteps, seed, "runs/rllib")
+    carriers = env_cfg.num_carriers
+    toml_text = env_cfg.to_toml()
+
+    def make_env(_: Any) -> Any:
+        from xsycon_env import Config
+
+        return ParallelPettingZooEnv(parallel_env(Config.from_toml(toml_text)))
+
+    # Ray's socket files live under its temp dir, whose path must stay short (AF_UNIX).
+    os.environ.setdefault("RAY_TMPDIR", tempfile.gettempdir())
+    started = connect(str(rl.pop("address", "local")))
+    try:
+        register_env("xsycon_v0", make_env)
+        hidden = list(rl.pop("net_arch", [64, 64]))
+        runners = int(rl.pop("num_env_runners", 1))
+        fragment = int(rl.pop("rollout_fragment_length", 64))
+        # RLlib counts a multi-agent batch in env steps (ticks): one tick = C agent-steps.
+        batch_ticks = max(1, int(rl.pop("train_batch_size", 25_600)) // carriers)
+        minibatch_ticks = max(1, int(rl.pop("minibatch_size", 6_400)) // carriers)
+        config = (
+            PPOConfig()
+            .environment("xsycon_v0")
+            .env_runners(num_env_runners=runners, rollout_fragment_length=fragment)
+            .multi_agent(policies={POLICY}, policy_mapping_fn=lambda aid, *a, **k: POLICY)
+            .rl_module(
+                rl_module_spec=MultiRLModuleSpec(
+                    rl_module_specs={POLICY: RLModuleSpec(model_config={"fcnet_hiddens": hidden})}
+                )
+            )
+            .training(train_batch_size_per_learner=batch_ticks, minibatch_size=minibatch_ticks, **rl)
+            .debugging(seed=seed)
+        )
+        algo = config.build_algo()
+        rows, start, steps = [], time.time(), 0
+        with tqdm(total=total, unit="step", unit_scale=True, desc="train (rllib)", mininterval=1.0) as bar:
+            try:
+                while steps < total:
+                    result = algo.train()
+                    steps = int(result["env_runners"]["num_env_steps_sampled_lifetime"]) * carriers
+                    ret = result["env_runners"].get("episode_return_mean", float("nan"))
+                    rows.append(
+                        {"agent_steps": steps, "seconds": round(time.time() - start, 2), "episode_return_mean": ret}
+                    )
+                    advance(bar, min(steps, total))
+            except KeyboardInterrupt:
+                algo.save(str((out / "checkpoint_interrupted").resolve()))
+                raise KeyboardInterrupt(f"saved the policy so far to {out / 'checkpoint_interrupted'}") from None
+        checkpoint = out / "checkpoint"
+        algo.save(str(checkpoint.resolve()))
+        algo.stop()
+    finally:
+        if started:
+            import ray
+
+            ray.shutdown()
+    with open(out / "progress.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=["agent_steps", "seconds", "episode_return_mean"])
+        w.writeheader()
+        w.writerows(rows)
+    return checkpoint
+
+
+def load_rllib_policy(path: Path) -> Any:
+    """The shared RLModule of an RLlib checkpoint folder (from :func:`train_rllib`)."""
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    module_dir = path / "learner_group" / "learner" / "rl_module" / POLICY
+    if not module_dir.is_dir():
+        raise ValueError(f"policy {path}: not an RLlib checkpoint of xsycon train (no {module_dir})")
+    return RLModule.from_checkpoint(module_dir)

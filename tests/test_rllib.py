@@ -1,0 +1,66 @@
+"""RLlib's multi-agent PPO through `xsycon train` (a config with an [rllib] table) on a
+Ray instance the trainer starts on 127.0.0.1, and its checkpoint through `xsycon eval`."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import tomllib
+
+pytestmark = pytest.mark.ray
+pytest.importorskip("ray.rllib")
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    r = subprocess.run(
+        [sys.executable, "-m", "xsycon_env.cli", *args], capture_output=True, text=True, timeout=900, cwd=cwd
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    return r
+
+
+def test_rllib_trains_saves_and_evaluates(tmp_path):
+    out = tmp_path / "run"
+    config = ROOT / "configs" / "train" / "rllib_ppo.toml"
+    r = cli("train", str(config), "--timesteps", "25600", "--out", str(out), cwd=tmp_path)
+    assert "model:" in r.stdout
+    checkpoint = out / "checkpoint"
+    assert (checkpoint / "learner_group" / "learner" / "rl_module" / "shared").is_dir()
+    with open(out / "progress.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and int(rows[-1]["agent_steps"]) >= 25600
+    env = tomllib.loads((out / "env.toml").read_text())
+    assert env["observation"]["scale"] == "normalized" and env["kappa"] == 1.2
+    ev = tmp_path / "ev"
+    cli(
+        "eval",
+        str(ROOT / "configs" / "baseline.toml"),
+        "--policy",
+        "greedy",
+        "--policy",
+        str(checkpoint),
+        "--episodes",
+        "1",
+        "--set",
+        "max_ticks=200",
+        "--out",
+        str(ev),
+        cwd=tmp_path,
+    )
+    with open(f"{ev}.csv", newline="") as f:
+        policies = {row["policy"] for row in csv.DictReader(f)}
+    assert policies == {"greedy", "run"}
+
+
+def test_an_unknown_rllib_key_is_named(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[env]\nbase = "../paper.toml"\n[rllib]\nnum_env_runner = 1\n')
+    r = subprocess.run(
+        [sys.executable, "-m", "xsycon_env.cli", "train", str(bad)], capture_output=True, text=True, timeout=300
+    )
+    assert r.returncode == 2 and "num_env_runner" in r.stderr and "Traceback" not in r.stderr
