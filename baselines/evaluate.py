@@ -40,6 +40,8 @@ def policy_label(policy: str) -> str:
         return p.parent.name or p.stem
     if p.name.startswith("checkpoint") and p.is_dir():
         return p.resolve().parent.name
+    if p.is_dir():
+        return p.resolve().name
     return p.stem if p.suffix else policy
 
 

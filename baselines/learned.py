@@ -42,7 +42,7 @@ class LearnedPolicy:
         self.observation: dict[str, Any] | None = None
         # The env config saved by `xsycon train`: beside the model, or one level up for
         # a checkpoint in checkpoints/.
-        for env_toml in (self.path.parent / "env.toml", self.path.parent.parent / "env.toml"):
+        for env_toml in (self.path / "env.toml", self.path.parent / "env.toml", self.path.parent.parent / "env.toml"):
             if env_toml.exists():
                 from xsycon_env import Config
 

@@ -55,9 +55,11 @@ def train_rllib(
     out_dir: str | Path | None = None,
     total_timesteps: int | None = None,
     seed: int | None = None,
+    address: str | None = None,
 ) -> Path:
     """Train as the config says; returns the checkpoint folder. ``total_timesteps`` counts
-    agent-steps (one carrier's step), as for the SB3 trainer."""
+    agent-steps (one carrier's step), as for the SB3 trainer; ``address`` (``local``,
+    ``auto`` or HOST:PORT) overrides the config's ``[rllib] address``."""
     try:
         from ray.rllib.algorithms.ppo import PPOConfig
         from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
@@ -86,7 +88,8 @@ def train_rllib(
 
     # Ray's socket files live under its temp dir, whose path must stay short (AF_UNIX).
     os.environ.setdefault("RAY_TMPDIR", tempfile.gettempdir())
-    started = connect(str(rl.pop("address", "local")))
+    configured = rl.pop("address", "local")
+    started = connect(str(address or configured))
     try:
         register_env("xsycon_v0", make_env)
         hidden = list(rl.pop("net_arch", [64, 64]))
@@ -135,13 +138,51 @@ def train_rllib(
         w = csv.DictWriter(f, fieldnames=["agent_steps", "seconds", "episode_return_mean"])
         w.writeheader()
         w.writerows(rows)
+    learning_curve(out)
     return checkpoint
 
 
+def learning_curve(run_dir: Path) -> Path:
+    """``learning_curve.png`` of an RLlib run: mean episode return (summed over carriers)
+    against agent-steps, from its progress.csv."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(run_dir / "progress.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["episode_return_mean"] not in ("", "nan")]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(
+        [int(r["agent_steps"]) for r in rows], [float(r["episode_return_mean"]) for r in rows], "o-", label="RLlib PPO"
+    )
+    ax.set(
+        xlabel="agent-steps",
+        ylabel="mean episode return (all carriers)",
+        title="RLlib multi-agent PPO, shared policy",
+        xlim=(0, None),
+    )
+    if not rows:
+        ax.text(
+            0.5, 0.5, "no episode has ended yet (an episode is up to 5,000 ticks)", ha="center", transform=ax.transAxes
+        )
+    ax.legend(loc="lower right")
+    fig.text(0.01, 0.01, f"xsycon train {run_dir / 'train.toml'}", fontsize=6, color="gray")
+    path = run_dir / "learning_curve.png"
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
 def load_rllib_policy(path: Path) -> Any:
-    """The shared RLModule of an RLlib checkpoint folder (from :func:`train_rllib`)."""
+    """The shared RLModule of an RLlib checkpoint folder (from :func:`train_rllib`), or of
+    a training's output folder (its final checkpoint, else the interrupted one)."""
     from ray.rllib.core.rl_module.rl_module import RLModule
 
+    for inner in ("checkpoint", "checkpoint_interrupted"):
+        if (path / inner).is_dir() and not (path / "learner_group").is_dir():
+            path = path / inner
+            break
     module_dir = path / "learner_group" / "learner" / "rl_module" / POLICY
     if not module_dir.is_dir():
         raise ValueError(f"policy {path}: not an RLlib checkpoint of xsycon train (no {module_dir})")

@@ -1,5 +1,6 @@
 """RLlib's multi-agent PPO through `xsycon train` (a config with an [rllib] table) on a
-Ray instance the trainer starts on 127.0.0.1, and its checkpoint through `xsycon eval`."""
+real Ray cluster the test starts on 127.0.0.1 (the `cluster` fixture of conftest.py), and
+its checkpoint through `xsycon eval`."""
 
 from __future__ import annotations
 
@@ -24,16 +25,18 @@ def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return r
 
 
-def test_rllib_trains_saves_and_evaluates(tmp_path):
+def test_rllib_trains_on_a_cluster_saves_and_evaluates(cluster, tmp_path):
+    address, _ = cluster
     out = tmp_path / "run"
     config = ROOT / "configs" / "train" / "rllib_ppo.toml"
-    r = cli("train", str(config), "--timesteps", "25600", "--out", str(out), cwd=tmp_path)
+    r = cli("train", str(config), "--timesteps", "25600", "--out", str(out), "--ray", address, cwd=tmp_path)
     assert "model:" in r.stdout
     checkpoint = out / "checkpoint"
     assert (checkpoint / "learner_group" / "learner" / "rl_module" / "shared").is_dir()
     with open(out / "progress.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert rows and int(rows[-1]["agent_steps"]) >= 25600
+    assert (out / "learning_curve.png").is_file()
     env = tomllib.loads((out / "env.toml").read_text())
     assert env["observation"]["scale"] == "normalized" and env["kappa"] == 1.2
     ev = tmp_path / "ev"
@@ -43,7 +46,7 @@ def test_rllib_trains_saves_and_evaluates(tmp_path):
         "--policy",
         "greedy",
         "--policy",
-        str(checkpoint),
+        str(out),  # the run's folder: its final checkpoint
         "--episodes",
         "1",
         "--set",
@@ -55,6 +58,15 @@ def test_rllib_trains_saves_and_evaluates(tmp_path):
     with open(f"{ev}.csv", newline="") as f:
         policies = {row["policy"] for row in csv.DictReader(f)}
     assert policies == {"greedy", "run"}
+    # The checkpoint folder itself loads too, and acts on a batch of observations.
+    import numpy as np
+
+    from baselines.learned import LearnedPolicy
+
+    policy = LearnedPolicy(checkpoint)
+    assert policy.observation["scale"] == "normalized"
+    actions = policy(np.zeros((5, 21), dtype=np.float32))
+    assert actions.shape == (5,) and ((0 <= actions) & (actions < 7)).all()
 
 
 def test_an_unknown_rllib_key_is_named(tmp_path):

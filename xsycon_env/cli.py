@@ -286,10 +286,17 @@ def cmd_train(args: argparse.Namespace) -> int:
     with open(path, "rb") as f:
         rllib = "rllib" in tomllib.load(f)
     if rllib:  # RLlib's multi-agent PPO (on a local Ray or a cluster)
-        from baselines.rllib_train import train_rllib as train
+        from baselines.rllib_train import train_rllib
+
+        out = train_rllib(path, out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed, address=args.ray)
     else:  # Stable-Baselines3 over the Rust VecEnv
         from baselines.train import train
-    out = train(path, out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed)
+
+        if args.ray:
+            raise ValueError(
+                f"--ray: {path} trains with Stable-Baselines3 on this machine; --ray is for [rllib] configs"
+            )
+        out = train(path, out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed)
     print(f"model: {out}")
     return 0
 
@@ -456,6 +463,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", help="output folder (default: the config's)")
     sp.add_argument("--timesteps", type=whole(1), help="override the budget (agent-steps)")
     sp.add_argument("--seed", type=seed, help="training seed (default: the config's)")
+    sp.add_argument(
+        "--ray", metavar="ADDRESS", help="RLlib configs: local (default), auto or HOST:PORT of a Ray cluster"
+    )
     sp.set_defaults(func=cmd_train)
 
     sp = sub.add_parser("eval", help="compare policies on the same seeded episodes")
