@@ -5,8 +5,9 @@ cluster (``[rllib] address``).
 The env is the PettingZoo ParallelEnv (``xsycon_v0``) through RLlib's
 ``ParallelPettingZooEnv``; every carrier maps to one policy, ``shared``. The output
 folder holds ``checkpoint/`` (``Algorithm.save``), ``env.toml`` (the exact env config),
-``train.toml`` and ``progress.csv`` (agent-steps, wall time, mean episode return per
-iteration). ``baselines.learned.LearnedPolicy`` loads the checkpoint for ``xsycon eval``.
+``train.toml``, ``progress.csv`` (per update: agent-steps, wall time, mean episode
+return and the SPEC metrics of the episodes that ended) and ``learning_curve.png``.
+``baselines.learned.LearnedPolicy`` loads the checkpoint for ``xsycon eval``.
 """
 
 from __future__ import annotations
@@ -32,6 +33,21 @@ RLLIB_KEYS = {
     "net_arch",
 }
 POLICY = "shared"
+#: The SPEC metrics logged per ended episode (``episode/NAME`` in RLlib's results).
+EPISODE_METRICS = ("miss_rate", "mean_latency", "mean_ttfr", "service_throughput")
+
+
+def log_spec_metrics(*, episode: Any, metrics_logger: Any = None, **_: Any) -> None:
+    """RLlib's ``on_episode_end``: log the ended episode's SPEC metrics (the ``metrics``
+    info every carrier gets at an episode's end)."""
+    if metrics_logger is None:
+        return
+    for info in episode.get_infos(-1).values():
+        m = info.get("metrics") if isinstance(info, dict) else None
+        if m:
+            for k in EPISODE_METRICS:
+                metrics_logger.log_value(f"episode/{k}", float(m[k]))
+            return
 
 
 def load_rllib_config(path: str | Path) -> dict[str, Any]:
@@ -109,6 +125,7 @@ def train_rllib(
                 )
             )
             .training(train_batch_size_per_learner=batch_ticks, minibatch_size=minibatch_ticks, **rl)
+            .callbacks(on_episode_end=log_spec_metrics)
             .debugging(seed=seed)
         )
         algo = config.build_algo()
@@ -118,10 +135,14 @@ def train_rllib(
                 while steps < total:
                     result = algo.train()
                     steps = int(result["env_runners"]["num_env_steps_sampled_lifetime"]) * carriers
-                    ret = result["env_runners"].get("episode_return_mean", float("nan"))
-                    rows.append(
-                        {"agent_steps": steps, "seconds": round(time.time() - start, 2), "episode_return_mean": ret}
-                    )
+                    runners_result = result["env_runners"]
+                    row = {
+                        "agent_steps": steps,
+                        "seconds": round(time.time() - start, 2),
+                        "episode_return_mean": runners_result.get("episode_return_mean", float("nan")),
+                    }
+                    row.update({k: runners_result.get(f"episode/{k}", float("nan")) for k in EPISODE_METRICS})
+                    rows.append(row)
                     advance(bar, min(steps, total))
             except KeyboardInterrupt:
                 algo.save(str((out / "checkpoint_interrupted").resolve()))
@@ -135,7 +156,7 @@ def train_rllib(
 
             ray.shutdown()
     with open(out / "progress.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["agent_steps", "seconds", "episode_return_mean"])
+        w = csv.DictWriter(f, fieldnames=["agent_steps", "seconds", "episode_return_mean", *EPISODE_METRICS])
         w.writeheader()
         w.writerows(rows)
     learning_curve(out)

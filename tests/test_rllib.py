@@ -28,7 +28,11 @@ def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 def test_rllib_trains_on_a_cluster_saves_and_evaluates(cluster, tmp_path):
     address, _ = cluster
     out = tmp_path / "run"
-    config = ROOT / "configs" / "train" / "rllib_ppo.toml"
+    # The shipped config with 256-tick episodes, so that some end within the budget.
+    shipped = (ROOT / "configs" / "train" / "rllib_ppo.toml").read_text()
+    base = (ROOT / "configs" / "paper.toml").resolve()
+    config = tmp_path / "rllib.toml"
+    config.write_text(shipped.replace('base = "../paper.toml"', f'base = "{base}"\nmax_ticks = 256'))
     r = cli("train", str(config), "--timesteps", "25600", "--out", str(out), "--ray", address, cwd=tmp_path)
     assert "model:" in r.stdout
     checkpoint = out / "checkpoint"
@@ -36,9 +40,11 @@ def test_rllib_trains_on_a_cluster_saves_and_evaluates(cluster, tmp_path):
     with open(out / "progress.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert rows and int(rows[-1]["agent_steps"]) >= 25600
+    # Episodes of 256 ticks ended within the 1,024 ticks: their SPEC metrics are logged.
+    assert 0.0 <= float(rows[-1]["miss_rate"]) <= 1.0 and float(rows[-1]["mean_latency"]) > 0
     assert (out / "learning_curve.png").is_file()
     env = tomllib.loads((out / "env.toml").read_text())
-    assert env["observation"]["scale"] == "normalized" and env["kappa"] == 1.2
+    assert env["observation"]["scale"] == "normalized" and env["kappa"] == 1.2 and env["max_ticks"] == 256
     ev = tmp_path / "ev"
     cli(
         "eval",
