@@ -22,6 +22,7 @@ from typing import Any
 RLLIB_KEYS = {
     "address",
     "num_env_runners",
+    "num_envs_per_env_runner",
     "rollout_fragment_length",
     "train_batch_size",
     "minibatch_size",
@@ -110,6 +111,7 @@ def train_rllib(
         register_env("xsycon_v0", make_env)
         hidden = list(rl.pop("net_arch", [64, 64]))
         runners = int(rl.pop("num_env_runners", 1))
+        envs_per_runner = int(rl.pop("num_envs_per_env_runner", 1))
         fragment = int(rl.pop("rollout_fragment_length", 64))
         # RLlib counts a multi-agent batch in env steps (ticks): one tick = C agent-steps.
         batch_ticks = max(1, int(rl.pop("train_batch_size", 25_600)) // carriers)
@@ -117,7 +119,9 @@ def train_rllib(
         config = (
             PPOConfig()
             .environment("xsycon_v0")
-            .env_runners(num_env_runners=runners, rollout_fragment_length=fragment)
+            .env_runners(
+                num_env_runners=runners, num_envs_per_env_runner=envs_per_runner, rollout_fragment_length=fragment
+            )
             .multi_agent(policies={POLICY}, policy_mapping_fn=lambda aid, *a, **k: POLICY)
             .rl_module(
                 rl_module_spec=MultiRLModuleSpec(
