@@ -311,8 +311,14 @@ pub(crate) fn validate(cfg: &crate::config::Config) -> Result<()> {
             ),
         )?;
     }
-    let torus = crate::torus::Torus::new(cfg.world_width as usize, cfg.world_height as usize);
-    let map = crate::map::Map::of(cfg, &torus)?;
+    // Only the tables that place things on the lattice need it; the shared torus is the one
+    // the simulation will use, so its tables are built once, not per validation.
+    let placed = cfg.map.is_some() || cfg.beacons.is_some() || cfg.battery.is_some();
+    let torus = placed.then(|| crate::torus::Torus::shared(cfg.world_width as usize, cfg.world_height as usize));
+    let map = match &torus {
+        Some(t) => crate::map::Map::of(cfg, t)?,
+        None => None,
+    };
     let walls = map.as_ref().map(|m| m.walls.as_slice());
     let on_wall = |p: usize| walls.is_some_and(|w| w[p]);
     if let Some(m) = &cfg.map {
@@ -336,7 +342,7 @@ pub(crate) fn validate(cfg: &crate::config::Config) -> Result<()> {
         unit("beacons.fire_prob", b.fire_prob)?;
         for (k, pb) in b.placed.iter().enumerate() {
             let what = format!("beacons.placed[{k}]");
-            let p = crate::map::patch_at(&torus, pb.x, pb.y, &what)?;
+            let p = crate::map::patch_at(torus.as_deref().expect("built for [beacons]"), pb.x, pb.y, &what)?;
             check(!on_wall(p), &what, format!("({}, {})", pb.x, pb.y), "a free cell, not a wall")?;
             nonneg(&format!("{what}.strength"), pb.strength)?;
             check(pb.start < pb.end, &format!("{what}.end"), pb.end, &format!("a tick after start = {}", pb.start))?;
@@ -366,7 +372,7 @@ pub(crate) fn validate(cfg: &crate::config::Config) -> Result<()> {
         unit("battery.return_below", b.return_below)?;
         for (k, s) in b.stations.iter().enumerate() {
             let what = format!("battery.stations[{k}]");
-            let p = crate::map::patch_at(&torus, s[0], s[1], &what)?;
+            let p = crate::map::patch_at(torus.as_deref().expect("built for [battery]"), s[0], s[1], &what)?;
             check(!on_wall(p), &what, format!("({}, {})", s[0], s[1]), "a free cell, not a wall")?;
         }
         let from_map = map.as_ref().map_or(0, |m| m.stations.len());
