@@ -52,11 +52,13 @@ def test_results_do_not_depend_on_threads():
             out.append((o.copy(), r.copy(), [sorted(e["metrics"].items()) for e in infos]))
         return out
 
-    a, b = run(1), run(2)
-    for (oa, ra, ma), (ob, rb, mb) in zip(a, b):
-        np.testing.assert_array_equal(oa, ob)
-        np.testing.assert_array_equal(ra, rb)
-        assert ma == mb
+    # threads = 1 steps the worlds on the caller's thread (no pool): the same results.
+    a = run(1)
+    for b in (run(2), run(3)):
+        for (oa, ra, ma), (ob, rb, mb) in zip(a, b):
+            np.testing.assert_array_equal(oa, ob)
+            np.testing.assert_array_equal(ra, rb)
+            assert ma == mb
 
 
 @pytest.mark.parametrize(

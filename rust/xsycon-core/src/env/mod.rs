@@ -379,7 +379,10 @@ pub struct VecWorlds {
     final_obs: Vec<Vec<f32>>,
     /// Metrics and end kind of each world whose episode ended in the last step.
     finished: Vec<Option<(Summary, StepEnd)>>,
-    pool: rayon::ThreadPool,
+    /// None when one thread is asked for or there is one world: then the worlds step on
+    /// the caller's thread, with no pool to wake (many small batches, e.g. one per
+    /// setting of a grid evaluation, would otherwise each keep a pool of idle threads).
+    pool: Option<rayon::ThreadPool>,
 }
 
 impl VecWorlds {
@@ -395,17 +398,23 @@ impl VecWorlds {
             num_worlds as u128 * (crate::memory::world_bytes(&cfg) as u128 + obs_bytes),
             &format!("a batch of {num_worlds} worlds"),
         )?;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| Error::Setup(format!("thread pool: {e}")))?;
-        let worlds = pool.install(|| {
-            use rayon::prelude::*;
-            (0..num_worlds)
-                .into_par_iter()
-                .map(|i| EnvWorld::new(cfg.clone(), world_seed(seed, i)))
-                .collect::<Result<Vec<_>>>()
-        })?;
+        let pool = if threads == 1 || num_worlds == 1 {
+            None
+        } else {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| Error::Setup(format!("thread pool: {e}")))?;
+            Some(pool)
+        };
+        let make = |i: usize| EnvWorld::new(cfg.clone(), world_seed(seed, i));
+        let worlds = match &pool {
+            Some(pool) => pool.install(|| {
+                use rayon::prelude::*;
+                (0..num_worlds).into_par_iter().map(make).collect::<Result<Vec<_>>>()
+            })?,
+            None => (0..num_worlds).map(make).collect::<Result<Vec<_>>>()?,
+        };
         let d = observation_size(&cfg);
         let c = cfg.num_carriers as usize;
         Ok(VecWorlds { worlds, final_obs: vec![vec![0.0; c * d]; num_worlds], finished: vec![None; num_worlds], pool })
@@ -433,13 +442,17 @@ impl VecWorlds {
         self.check_len("observation", obs.len(), self.num_agents() * self.observation_size())?;
         let per = self.num_carriers() * self.observation_size();
         let (worlds, finished) = (&mut self.worlds, &mut self.finished);
-        self.pool.install(|| {
-            use rayon::prelude::*;
-            worlds.par_iter_mut().zip(obs.par_chunks_mut(per)).enumerate().try_for_each(|(i, (w, o))| {
-                w.reset(seed.map(|s| world_seed(s, i)))?;
-                w.write_observations(o)
-            })
-        })?;
+        let reset = |(i, (w, o)): (usize, (&mut EnvWorld, &mut [f32]))| -> Result<()> {
+            w.reset(seed.map(|s| world_seed(s, i)))?;
+            w.write_observations(o)
+        };
+        match &self.pool {
+            Some(pool) => pool.install(|| {
+                use rayon::prelude::*;
+                worlds.par_iter_mut().zip(obs.par_chunks_mut(per)).enumerate().try_for_each(reset)
+            })?,
+            None => worlds.iter_mut().zip(obs.chunks_mut(per)).enumerate().try_for_each(reset)?,
+        }
         finished.iter_mut().for_each(|f| *f = None);
         Ok(())
     }
@@ -478,31 +491,57 @@ impl VecWorlds {
             )));
         }
         let (worlds, final_obs, finished) = (&mut self.worlds, &mut self.final_obs, &mut self.finished);
-        self.pool.install(|| {
-            use rayon::prelude::*;
-            worlds
-                .par_iter_mut()
-                .zip(final_obs.par_iter_mut())
-                .zip(finished.par_iter_mut())
-                .zip(actions.par_chunks(c))
-                .zip(obs.par_chunks_mut(c * d))
-                .zip(rewards.par_chunks_mut(c))
-                .zip(terminated.par_chunks_mut(c))
-                .zip(truncated.par_chunks_mut(c))
-                .try_for_each(|(((((((w, fo), fin), act), o), r), te), tr)| -> Result<()> {
-                    let end = w.step(act, r)?;
-                    te.fill(end.terminated);
-                    tr.fill(end.truncated);
-                    if end.terminated || end.truncated {
-                        w.write_observations(fo)?;
-                        *fin = Some((w.summary(), end));
-                        w.reset(None)?;
-                    } else {
-                        *fin = None;
-                    }
-                    w.write_observations(o)
-                })
-        })
+        type Lane<'a> = (
+            (
+                (
+                    (
+                        (((&'a mut EnvWorld, &'a mut Vec<f32>), &'a mut Option<(Summary, StepEnd)>), &'a [i64]),
+                        &'a mut [f32],
+                    ),
+                    &'a mut [f32],
+                ),
+                &'a mut [bool],
+            ),
+            &'a mut [bool],
+        );
+        let step = |(((((((w, fo), fin), act), o), r), te), tr): Lane<'_>| -> Result<()> {
+            let end = w.step(act, r)?;
+            te.fill(end.terminated);
+            tr.fill(end.truncated);
+            if end.terminated || end.truncated {
+                w.write_observations(fo)?;
+                *fin = Some((w.summary(), end));
+                w.reset(None)?;
+            } else {
+                *fin = None;
+            }
+            w.write_observations(o)
+        };
+        match &self.pool {
+            Some(pool) => pool.install(|| {
+                use rayon::prelude::*;
+                worlds
+                    .par_iter_mut()
+                    .zip(final_obs.par_iter_mut())
+                    .zip(finished.par_iter_mut())
+                    .zip(actions.par_chunks(c))
+                    .zip(obs.par_chunks_mut(c * d))
+                    .zip(rewards.par_chunks_mut(c))
+                    .zip(terminated.par_chunks_mut(c))
+                    .zip(truncated.par_chunks_mut(c))
+                    .try_for_each(step)
+            }),
+            None => worlds
+                .iter_mut()
+                .zip(final_obs.iter_mut())
+                .zip(finished.iter_mut())
+                .zip(actions.chunks(c))
+                .zip(obs.chunks_mut(c * d))
+                .zip(rewards.chunks_mut(c))
+                .zip(terminated.chunks_mut(c))
+                .zip(truncated.chunks_mut(c))
+                .try_for_each(step),
+        }
     }
 
     /// The final observation of world `w` if its episode ended in the last step.
