@@ -1,6 +1,6 @@
 """Type stubs of the Rust extension (kept honest by tests/test_stubs.py, mypy.stubtest)."""
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from os import PathLike
 from typing import Any, final
 
@@ -175,6 +175,7 @@ def run_sweep(
     force: bool = False,
 ) -> dict[str, Any]: ...
 def sweep_columns(path: str | PathLike[str]) -> list[str]: ...
+def grid_distances(obstructed: npt.NDArray[np.bool_], targets: Sequence[int]) -> npt.NDArray[np.int32]: ...
 def read_reference(path: str | PathLike[str]) -> dict[str, npt.NDArray[Any]]: ...
 def validate(
     path: str | PathLike[str],

@@ -4,8 +4,8 @@
 //! their dtype, shape and layout are checked (`buffer_mut`).
 
 use numpy::{
-    dtype, Element, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadwriteArrayDyn,
-    PyUntypedArray, PyUntypedArrayMethods,
+    dtype, Element, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArray2,
+    PyReadwriteArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyOSError, PyRuntimeError, PyTypeError, PyValueError};
@@ -1022,6 +1022,36 @@ fn report_dict<'py>(py: Python<'py>, report: &sweep::SweepReport) -> PyResult<Bo
 }
 
 /// The columns of a sweep file's CSV.
+/// Steps (4-neighbour moves over patches not `obstructed`, on the torus) from every patch
+/// to the nearest of `targets` (flat patch indices, row = pycor - min_pycor), -1 where none
+/// is reachable: the grid distance around blocked cells and walls (map.rs).
+#[pyfunction]
+fn grid_distances<'py>(
+    py: Python<'py>,
+    obstructed: PyReadonlyArray2<'py, bool>,
+    targets: Vec<i64>,
+) -> PyResult<Bound<'py, PyArray2<i32>>> {
+    let (height, width) = (obstructed.shape()[0], obstructed.shape()[1]);
+    if height == 0 || width == 0 {
+        return Err(PyValueError::new_err(format!(
+            "obstructed: expected a non-empty 2-D array, got shape ({height}, {width})"
+        )));
+    }
+    let n = height * width;
+    let mask: Vec<bool> = obstructed.as_array().iter().copied().collect();
+    let mut flat = Vec::with_capacity(targets.len());
+    for &t in &targets {
+        if t < 0 || t as usize >= n {
+            return Err(PyValueError::new_err(format!("targets: patch index {t} is outside 0..{n}")));
+        }
+        flat.push(t as u32);
+    }
+    let torus = xsycon_core::torus::Torus::new(width, height);
+    let dist = detached(py, || xsycon_core::map::Map::distances_to(Some(&mask), &torus, &flat));
+    let out: Vec<i32> = dist.into_iter().map(|d| if d == u32::MAX { -1 } else { d as i32 }).collect();
+    PyArray1::from_vec(py, out).reshape([height, width])
+}
+
 #[pyfunction]
 fn sweep_columns(path: PathBuf) -> PyResult<Vec<String>> {
     sweep::SweepSpec::load(&path).map(|s| s.columns()).map_err(to_py_err)
@@ -1098,6 +1128,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySweepRun>()?;
     m.add_function(wrap_pyfunction!(run_sweep, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(grid_distances, m)?)?;
     m.add_function(wrap_pyfunction!(read_reference, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
