@@ -37,9 +37,10 @@ def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
 
 
 def load_training_config(path: str | Path) -> dict[str, Any]:
-    """Read a training TOML: [env] (base config + overrides), [vec], [ppo], [train]."""
+    """Read a training TOML: [env] (base config + overrides), [vec], [ppo], [train], and
+    optionally [distribution] (settings drawn per episode: :mod:`xsycon_env.settings`)."""
     path = Path(path)
-    cfg = read_tables(path, {"env", "vec", "ppo", "train"})
+    cfg = read_tables(path, {"env", "vec", "ppo", "train", "distribution"})
     ppo = dict(cfg.get("ppo", {}))
     bad = set(ppo) - PPO_KEYS - {"policy", "net_arch"}
     if bad:
@@ -48,7 +49,7 @@ def load_training_config(path: str | Path) -> dict[str, Any]:
         )
     for section, keys in {
         "vec": {"num_worlds", "threads", "seed"},
-        "train": {"total_timesteps", "checkpoint_every", "out_dir", "seed"},
+        "train": {"total_timesteps", "checkpoint_every", "out_dir", "seed", "init"},
     }.items():
         bad = set(cfg.get(section, {})) - keys
         if bad:
@@ -130,15 +131,31 @@ def train(
     vec, ppo, tr = cfg.get("vec", {}), dict(cfg.get("ppo", {})), cfg.get("train", {})
     out, seed, total, env_cfg = prepare_run(cfg, out_dir, total_timesteps, seed, "runs/train")
 
-    venv = XSyconVecEnv(
-        env_cfg,
-        num_worlds=int(vec.get("num_worlds", 8)),
-        seed=int(vec.get("seed", seed)),
-        threads=int(vec.get("threads", 0)),
-    )
+    try:
+        venv = XSyconVecEnv(
+            env_cfg,
+            num_worlds=int(vec.get("num_worlds", 8)),
+            seed=int(vec.get("seed", seed)),
+            threads=int(vec.get("threads", 0)),
+            distribution=cfg.get("distribution"),
+        )
+    except ValueError as e:
+        raise ValueError(f"{cfg['_path']}: {e}") from None
     policy = ppo.pop("policy", "MlpPolicy")
     net_arch = ppo.pop("net_arch", [64, 64])
     model = PPO(policy, venv, seed=seed, verbose=0, policy_kwargs={"net_arch": list(net_arch)}, **ppo)
+    if tr.get("init"):
+        # Start from a trained model's weights (same network), e.g. a curriculum's first stage.
+        # Relative to the working directory, like out_dir (a config may be packaged data).
+        init = Path(tr["init"])
+        if not init.exists():
+            raise FileNotFoundError(f"{cfg['_path']}: [train] init = {tr['init']!r}: no such model file ({init})")
+        try:
+            model.set_parameters(str(init), exact_match=True, device="cpu")
+        except (RuntimeError, ValueError, KeyError) as e:
+            raise ValueError(
+                f"{cfg['_path']}: [train] init = {tr['init']!r}: not a model of this network ({e})"
+            ) from None
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     # SB3 learns in whole rollouts, so it runs the budget rounded up to one: the bar's end.
     rollout = model.n_steps * venv.num_envs

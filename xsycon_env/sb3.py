@@ -4,7 +4,7 @@ shared policy trains on every carrier of every world (parameter sharing)."""
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -12,6 +12,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv as SB3VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from xsycon_env import _core
+from xsycon_env.settings import SettingsVecEnv
 from xsycon_env.vector import VecEnv
 
 
@@ -23,6 +24,9 @@ class XSyconVecEnv(SB3VecEnv):
     end was max_ticks, not the quota) in its info, plus ``episode`` (``r``: the agent's
     return, ``l``: the length) for SB3's logger and ``metrics`` (the episode's SPEC
     metrics). ``seed(s)`` makes the next ``reset`` seed world ``i`` with ``s + i``.
+
+    With ``distribution`` (a ``[distribution]`` table, see :mod:`xsycon_env.settings`)
+    every world draws its settings afresh for each episode, and its infos carry them.
     """
 
     def __init__(
@@ -32,9 +36,14 @@ class XSyconVecEnv(SB3VecEnv):
         seed: int = 0,
         threads: int = 0,
         render_mode: str | None = None,
+        distribution: Mapping[str, Any] | None = None,
         **overrides: Any,
     ) -> None:
-        self.env = VecEnv(config, num_worlds=num_worlds, seed=seed, threads=threads, **overrides)
+        self.env: VecEnv | SettingsVecEnv
+        if distribution is not None:
+            self.env = SettingsVecEnv(config, distribution, num_worlds=num_worlds, seed=seed, **overrides)
+        else:
+            self.env = VecEnv(config, num_worlds=num_worlds, seed=seed, threads=threads, **overrides)
         if self.env.config.env["turns"] != "simultaneous":
             # One SB3 step is one tick of every carrier; turn-by-turn stepping does not fit
             # SB3's fixed set of sub-envs. Evaluate a trained model in turns with
@@ -46,6 +55,8 @@ class XSyconVecEnv(SB3VecEnv):
         self._actions = np.zeros(self.env.num_agents, dtype=np.int64)
         self._returns = np.zeros(self.env.num_agents, dtype=np.float64)
         self._lengths = np.zeros(self.env.num_worlds, dtype=np.int64)
+        sizes = [self.env.agents_of(w).stop - self.env.agents_of(w).start for w in range(self.env.num_worlds)]
+        self._world_of = np.repeat(np.arange(self.env.num_worlds), sizes)  # the world of each agent
         super().__init__(self.env.num_agents, self.env.observation_space, self.env.action_space)
 
     def reset(self) -> np.ndarray:
@@ -60,8 +71,7 @@ class XSyconVecEnv(SB3VecEnv):
         if seed is None:
             seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
         self._next_seed = int(seed)
-        c = self.env.num_carriers
-        return [seed + k // c for k in range(self.num_envs)]
+        return [seed + int(w) for w in self._world_of]
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = self.env._actions(np.asarray(actions).reshape(-1))
@@ -72,18 +82,17 @@ class XSyconVecEnv(SB3VecEnv):
         self._lengths += 1
         dones = terminated | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        c = self.env.num_carriers
         for e in ended:
             w = e["world"]
-            for i in range(c):
-                k = w * c + i
+            rows = self.env.agents_of(w)
+            for i, k in enumerate(range(rows.start, rows.stop)):
                 infos[k] = {
                     "terminal_observation": e["final_observation"][i],
                     "TimeLimit.truncated": bool(e["truncated"] and not e["terminated"]),
                     "episode": {"r": float(self._returns[k]), "l": int(self._lengths[w])},
                     "metrics": e["metrics"],
                 }
-            self._returns[w * c : (w + 1) * c] = 0.0
+            self._returns[rows] = 0.0
             self._lengths[w] = 0
         return obs.copy(), rewards.astype(np.float32, copy=True), dones.copy(), infos
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -11,6 +12,22 @@ from gymnasium import spaces
 from xsycon_env import _core
 from xsycon_env.config import resolve_config
 from xsycon_env.xsycon_v0 import observation_bounds
+
+
+def checked_actions(actions: Any, num_agents: int, whose: Callable[[int], str]) -> np.ndarray:
+    """``actions`` as a contiguous int64 array of ``num_agents`` actions in 0..6, or a
+    TypeError / ValueError naming the first bad agent (``whose(k)`` says where it is)."""
+    a = np.asarray(actions)
+    if a.dtype.kind not in "iu":
+        raise TypeError(f"actions: expected an integer array (dtype int64), got dtype {a.dtype}")
+    if a.shape != (num_agents,):
+        raise ValueError(f"actions: expected shape ({num_agents},) (one per agent), got {a.shape}")
+    # Checked before the cast to int64, so that a huge unsigned value is named as it is.
+    bad = np.flatnonzero((a < 0) | (a >= _core.NUM_ACTIONS)) if a.size else ()
+    if len(bad):
+        k = int(bad[0])
+        raise ValueError(f"agent {k} ({whose(k)}): action {a[k]} is not {_core.ACTION_EXPECTED}")
+    return np.ascontiguousarray(a, dtype=np.int64)
 
 
 class VecEnv:
@@ -57,6 +74,11 @@ class VecEnv:
         self._final = np.zeros((self.num_carriers, d), dtype=np.float32)
         self._seeded_once = False
 
+    def agents_of(self, w: int) -> slice:
+        """The agents (rows of the buffers) of world ``w``."""
+        c = self.num_carriers
+        return slice(w * c, (w + 1) * c)
+
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Reset every world (world ``i`` with ``seed + i``; None = the constructor's seed
         the first time, then each world's next seed) and return the observations."""
@@ -69,19 +91,8 @@ class VecEnv:
         return self.observations
 
     def _actions(self, actions: Any) -> np.ndarray:
-        a = np.asarray(actions)
-        if a.dtype.kind not in "iu":
-            raise TypeError(f"actions: expected an integer array (dtype int64), got dtype {a.dtype}")
-        if a.shape != (self.num_agents,):
-            raise ValueError(f"actions: expected shape ({self.num_agents},) (num_worlds x num_carriers), got {a.shape}")
-        # Checked before the cast to int64, so that a huge unsigned value is named as it is.
-        bad = np.flatnonzero((a < 0) | (a >= _core.NUM_ACTIONS)) if a.size else ()
-        if len(bad):
-            k, c = int(bad[0]), self.num_carriers
-            raise ValueError(
-                f"agent {k} (world {k // c}, carrier {k % c}): action {a[k]} is not {_core.ACTION_EXPECTED}"
-            )
-        return np.ascontiguousarray(a, dtype=np.int64)
+        c = self.num_carriers
+        return checked_actions(actions, self.num_agents, lambda k: f"world {k // c}, carrier {k % c}")
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         """One tick in every world. ``actions``: integers in 0..6, shape (num_agents,)."""
