@@ -74,6 +74,9 @@ def run_episodes(
         config = config.replace(observation=observation)  # the learned model's own inputs
     venv = VecEnv(config, num_worlds=episodes, seed=seed, threads=threads)
     sequential = config.env["turns"] == "sequential"
+    by_world = getattr(pol, "needs_worlds", False)  # the oracle reads the worlds, not observations
+    if by_world and sequential:
+        raise ValueError(f"policy {policy}: acts on whole ticks of the worlds; it cannot take sequential turns")
     obs = venv.reset_turns() if sequential else venv.reset()
     metrics: list[dict[str, Any] | None] = [None] * episodes
     with tqdm(
@@ -83,7 +86,8 @@ def run_episodes(
             if sequential:
                 obs, _, _, _, infos, tick_done = venv.step_turn(pol(obs))
             else:
-                (obs, _, _, _, infos), tick_done = venv.step(pol(obs)), True
+                actions = pol.act_worlds(venv) if by_world else pol(obs)
+                (obs, _, _, _, infos), tick_done = venv.step(actions), True
             for e in infos:
                 if metrics[e["world"]] is None:
                     metrics[e["world"]] = e["metrics"]
@@ -186,6 +190,8 @@ def evaluate(
 def evaluate_cli(args: Any) -> int:
     from xsycon_env.cli import parse_set
 
+    if args.grid:
+        return grid_cli(args)
     _, summary = evaluate(
         args.configs,
         args.policy,
@@ -197,4 +203,29 @@ def evaluate_cli(args: Any) -> int:
     )
     print(markdown(summary))
     print(f"wrote {Path(args.out).with_suffix('.csv')} and {Path(args.out).with_suffix('.md')}")
+    return 0
+
+
+def grid_cli(args: Any) -> int:
+    """``xsycon eval --grid SWEEP``: every policy on every setting of the sweep's grid;
+    writes ``{out}.csv``, ``{out}.md`` (the summary against greedy) and ``{out}.png``."""
+    import shlex
+    import sys
+
+    from baselines.grid_eval import evaluate_grid, heatmaps, read_grid, summary_markdown
+
+    if args.configs or args.set or args.turns:
+        raise ValueError("--grid takes its settings from the sweep file: drop the configs, --set and --turns")
+    if "greedy" not in args.policy:
+        args.policy = ["greedy", *args.policy]  # the reference every difference is taken to
+    path = evaluate_grid(args.grid, args.policy, episodes=args.episodes, seed=args.seed, out=args.out)
+    rows = read_grid(path)
+    others = [p for p in dict.fromkeys(r["policy"] for r in rows) if p != "greedy"]
+    command = "xsycon " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    text = summary_markdown(rows, others) if others else "greedy only: nothing to compare\n"
+    Path(args.out).with_suffix(".md").write_text(f"Made by: `{command}`\n\n" + text)
+    print(text)
+    if others:
+        print(f"wrote {heatmaps(rows, others, Path(args.out).with_suffix('.png'), command)}")
+    print(f"wrote {path} and {Path(args.out).with_suffix('.md')}")
     return 0

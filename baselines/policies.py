@@ -102,11 +102,20 @@ class RandomPolicy:
 
 
 def make_policy(name: str, config: Config, seed: int | None = None) -> Any:
-    """``greedy``, ``random``, or a path to a saved SB3 model (.zip)."""
+    """``greedy``, ``random``, ``oracle`` (the full-information dispatcher), or a path to
+    a saved model (SB3 .zip or an RLlib run)."""
     if name == "greedy":
         return GreedyPolicy(config, seed)
     if name == "random":
         return RandomPolicy(config, seed)
+    if name == "oracle":
+        from baselines.oracle import OraclePolicy
+
+        return OraclePolicy(config, seed)
+    if name.endswith(".json"):
+        from baselines.distill import DistilledPolicy
+
+        return DistilledPolicy(name, config, seed)
     from baselines.learned import LearnedPolicy
 
     return LearnedPolicy(name, seed=seed)

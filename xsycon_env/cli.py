@@ -301,6 +301,21 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_distill(args: argparse.Namespace) -> int:
+    from baselines.distill import distill, rule_text
+    from baselines.grid_eval import GREEDY_ONLY, grid_settings
+    from xsycon_env import config_path
+
+    config, _, settings = grid_settings(args.grid or config_path("paper_sweep.toml"))
+    # A learned policy never reads greedy's keys: watch it once per setting of the others.
+    distinct = list({tuple((k, v) for k, v in s.items() if k not in GREEDY_ONLY): None for s in settings})
+    doc = distill(args.model, args.out, [dict(s) for s in distinct], config, max_leaves=args.leaves, ticks=args.ticks)
+    print(rule_text(doc))
+    print(f"agreement with the model's behaviours: {doc['agreement']:.3f} over {doc['samples']:,} carrier-ticks")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
     from baselines.evaluate import evaluate_cli
 
@@ -470,11 +485,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("eval", help="compare policies on the same seeded episodes")
     sp.add_argument("configs", nargs="*", help="env configs (default: the paper baseline, configs/baseline.toml)")
-    sp.add_argument("--policy", action="append", required=True, help="greedy, random, or a model .zip (repeatable)")
+    sp.add_argument(
+        "--policy",
+        action="append",
+        required=True,
+        help="greedy, random, oracle, a model .zip or RLlib run, or a distilled rule .json (repeatable)",
+    )
     sp.add_argument("--episodes", type=whole(1), default=10, help="episodes per policy and config (default 10)")
     sp.add_argument("--seed", type=seed, default=1000, help="seed of the first episode; episode i uses seed + i")
     sp.add_argument("--out", default="eval", help="output prefix for .csv and .md (default: eval)")
     sp.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one key in every config")
+    sp.add_argument(
+        "--grid",
+        metavar="SWEEP",
+        help="evaluate on every setting of this sweep file's grid (e.g. configs/paper_sweep.toml), paired with "
+        "greedy; writes OUT.csv, OUT.md and heat maps OUT.png",
+    )
     sp.add_argument(
         "--turns",
         choices=["simultaneous", "sequential"],
@@ -482,6 +508,18 @@ def build_parser() -> argparse.ArgumentParser:
         "order, seeing the moves before them (sequential: the paper's controller); default: the config's env.turns",
     )
     sp.set_defaults(func=cmd_eval)
+
+    sp = sub.add_parser("distill", help="fit a small readable rule (a decision tree) to a learned policy")
+    sp.add_argument("model", help="a model .zip from xsycon train")
+    sp.add_argument("--out", required=True, help="the rule's JSON, e.g. results/ppo_grid/distilled.json")
+    sp.add_argument("--leaves", type=whole(2), default=16, help="at most this many leaves (default 16)")
+    sp.add_argument(
+        "--grid",
+        default=None,
+        help="sweep file whose settings the model is watched on (default: the paper's grid, configs/paper_sweep.toml)",
+    )
+    sp.add_argument("--ticks", type=whole(1), default=1500, help="ticks watched per setting (default 1500)")
+    sp.set_defaults(func=cmd_distill)
 
     sp = sub.add_parser("bench", help="throughput of the ParallelEnv and the VecEnv (prints numbers)")
     sp.add_argument("which", nargs="*", help="env, vec (default: both)")
