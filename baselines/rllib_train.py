@@ -2,8 +2,12 @@
 on a config with an ``[rllib]`` table), on a Ray instance started on 127.0.0.1 or on a
 cluster (``[rllib] address``).
 
-The env is the PettingZoo ParallelEnv (``xsycon_v0``) through RLlib's
-``ParallelPettingZooEnv``; every carrier maps to one policy, ``shared``. The output
+The env is the PettingZoo ParallelEnv (``xsycon_v0``) through RLlib's own
+``ParallelPettingZooEnv`` (``[rllib] env = "pettingzoo"``, the default) or RLlib's
+``MultiAgentEnv`` directly over the Rust world (``xsycon_env.rllib_env``, ``env =
+"native"``): measured at the same speed (docs/distributed.md: RLlib's per-agent episode
+bookkeeping, not the env, sets the pace), so RLlib's own route is the default; every
+carrier maps to one policy, ``shared``. The output
 folder holds ``checkpoint/`` (``Algorithm.save``), ``env.toml`` (the exact env config),
 ``train.toml``, ``progress.csv`` (per update: agent-steps, wall time, mean episode
 return and the SPEC metrics of the episodes that ended) and ``learning_curve.png``.
@@ -32,7 +36,11 @@ RLLIB_KEYS = {
     "lambda_",
     "entropy_coeff",
     "net_arch",
+    "env",
 }
+#: How RLlib reaches the env: ``native`` (xsycon_env.rllib_env, RLlib's MultiAgentEnv over the
+#: Rust world) or ``pettingzoo`` (the ParallelEnv through RLlib's ParallelPettingZooEnv).
+ENVS = ("native", "pettingzoo")
 POLICY = "shared"
 #: The SPEC metrics logged per ended episode (``episode/NAME`` in RLlib's results).
 EPISODE_METRICS = ("miss_rate", "mean_latency", "mean_ttfr", "service_throughput")
@@ -98,7 +106,17 @@ def train_rllib(
     carriers = env_cfg.num_carriers
     toml_text = env_cfg.to_toml()
 
-    def make_env(_: Any) -> Any:
+    route = rl.pop("env", "pettingzoo")
+    if route not in ENVS:
+        raise ValueError(f"{cfg['_path']}: [rllib] env = {route!r}: expected one of {', '.join(ENVS)}")
+
+    def make_env(ctx: Any) -> Any:
+        if route == "native":
+            from xsycon_env.rllib_env import XSyconMultiAgentEnv
+
+            # Each env of each runner its own seed chain.
+            index = getattr(ctx, "worker_index", 0) * 1000 + getattr(ctx, "vector_index", 0)
+            return XSyconMultiAgentEnv({"config": toml_text, "seed": seed * 1_000_003 + index})
         from xsycon_env import Config
 
         return ParallelPettingZooEnv(parallel_env(Config.from_toml(toml_text)))

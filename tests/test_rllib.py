@@ -73,6 +73,46 @@ def test_rllib_trains_on_a_cluster_saves_and_evaluates(cluster, tmp_path):
     assert policy.observation["scale"] == "normalized"
     actions = policy(np.zeros((5, 21), dtype=np.float32))
     assert actions.shape == (5,) and ((0 <= actions) & (actions < 7)).all()
+    # The native route (RLlib's MultiAgentEnv over the Rust world) trains the same way.
+    native = tmp_path / "native.toml"
+    native.write_text(config.read_text().replace('env = "pettingzoo"', 'env = "native"'))
+    assert 'env = "native"' in native.read_text()
+    cli("train", str(native), "--timesteps", "25600", "--out", str(tmp_path / "nat"), "--ray", address, cwd=tmp_path)
+    with open(tmp_path / "nat" / "progress.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert int(rows[-1]["agent_steps"]) >= 25600 and float(rows[-1]["mean_latency"]) > 0
+    assert LearnedPolicy(tmp_path / "nat")(np.zeros((3, 21), dtype=np.float32)).shape == (3,)
+
+
+def test_native_rllib_env_is_the_parallel_env():
+    """RLlib's MultiAgentEnv over the Rust world gives the ParallelEnv's observations,
+    rewards, ends and metrics for the same seed and actions, across an episode's end."""
+    import numpy as np
+
+    import xsycon_env as xs
+    from xsycon_env.rllib_env import XSyconMultiAgentEnv
+
+    cfg = xs.load_config(max_ticks=30, num_carriers=6)
+    native = XSyconMultiAgentEnv({"config": cfg.to_toml(), "seed": 4})
+    pz = xs.parallel_env(cfg)
+    a, _ = native.reset()
+    b, _ = pz.reset(seed=4)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(70):
+        for k in b:
+            np.testing.assert_array_equal(a[k], b[k])
+        acts = {k: int(rng.integers(0, 7)) for k in native.possible_agents}
+        a, ra, ta, tra, ia = native.step(acts)
+        b, rb, tb, trb, ib = pz.step(acts)
+        assert ra == pytest.approx(rb, abs=0) and ta["__all__"] == all(tb.values())
+        assert tra["__all__"] == (all(trb.values()) and not all(tb.values()))
+        if tra["__all__"] or ta["__all__"]:
+            ends += 1
+            assert ia["carrier_0"]["metrics"] == ib["carrier_0"]["metrics"]
+            a, _ = native.reset()  # both continue their seed chains
+            b, _ = pz.reset()
+    assert ends == 2
 
 
 def test_an_unknown_rllib_key_is_named(tmp_path):
@@ -82,3 +122,17 @@ def test_an_unknown_rllib_key_is_named(tmp_path):
         [sys.executable, "-m", "xsycon_env.cli", "train", str(bad)], capture_output=True, text=True, timeout=300
     )
     assert r.returncode == 2 and "num_env_runner" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_an_unknown_rllib_env_route_is_named(tmp_path):
+    base = (ROOT / "configs" / "paper.toml").resolve()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'[env]\nbase = "{base}"\n[rllib]\nenv = "gym"\n')
+    r = subprocess.run(
+        [sys.executable, "-m", "xsycon_env.cli", "train", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 2 and "env = 'gym': expected one of native, pettingzoo" in r.stderr
+    assert "Traceback" not in r.stderr
