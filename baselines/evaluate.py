@@ -216,7 +216,9 @@ def grid_cli(args: Any) -> int:
 
     if args.configs or args.set or args.turns:
         raise ValueError("--grid takes its settings from the sweep file: drop the configs, --set and --turns")
-    if "greedy" not in args.policy:
+    csv_path = Path(args.out).with_suffix(".csv")
+    have_greedy = csv_path.exists() and any(r["policy"] == "greedy" for r in read_grid(csv_path))
+    if "greedy" not in args.policy and not have_greedy:
         args.policy = ["greedy", *args.policy]  # the reference every difference is taken to
     path = evaluate_grid(args.grid, args.policy, episodes=args.episodes, seed=args.seed, out=args.out)
     rows = read_grid(path)

@@ -8,6 +8,18 @@ from typing import Any
 import numpy as np
 
 
+def _policy_module(path: Path) -> str:
+    """The module of the policy class an SB3 model.zip was saved with ('' if unreadable)."""
+    import json
+    import zipfile
+
+    try:
+        data = json.loads(zipfile.ZipFile(path).read("data"))
+        return str(data.get("policy_class", {}).get("__module__", ""))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return ""
+
+
 class LearnedPolicy:
     """Load ``path`` (a model.zip from ``xsycon train``: SB3 PPO, A2C or DQN; or the
     checkpoint folder of an RLlib run of ``xsycon train``) and act on a batch of
@@ -27,18 +39,30 @@ class LearnedPolicy:
         else:
             from stable_baselines3 import A2C, DQN, PPO
 
+            algos: list[Any] = [PPO, A2C, DQN]
+            if _policy_module(self.path).startswith("sb3_contrib.common.recurrent"):
+                try:
+                    from sb3_contrib import RecurrentPPO
+                except ImportError as e:
+                    raise ImportError(f"policy {self.path}: a RecurrentPPO model needs sb3-contrib") from e
+                # PPO.load would accept it too, and then act without its memory.
+                algos = [RecurrentPPO]
             last: Exception | None = None
-            for algo in (PPO, A2C, DQN):
+            for algo in algos:
                 try:
                     self.model = algo.load(self.path, device="cpu")
                     break
                 except Exception as e:  # noqa: BLE001 - try the next algorithm's format
                     last = e
             else:
-                raise ValueError(f"policy {self.path}: not a PPO, A2C or DQN model ({last})")
+                raise ValueError(f"policy {self.path}: not a PPO, RecurrentPPO, A2C or DQN model ({last})")
             if seed is not None:
                 self.model.set_random_seed(seed)
         self.deterministic = deterministic
+        # A recurrent policy's memory, one row per agent of the batch it acts on; a batch
+        # of another size starts afresh (a new evaluation).
+        self.recurrent = self.model is not None and type(self.model).__name__ == "RecurrentPPO"
+        self._state: Any = None
         self.observation: dict[str, Any] | None = None
         # The env config saved by `xsycon train`: beside the model, or one level up for
         # a checkpoint in checkpoints/.
@@ -56,8 +80,23 @@ class LearnedPolicy:
             with torch.no_grad():
                 out = self.module.forward_inference({"obs": torch.as_tensor(np.asarray(obs, dtype=np.float32))})
             return out["action_dist_inputs"].argmax(dim=-1).numpy().astype(np.int64).reshape(-1)
-        actions, _ = self.model.predict(np.asarray(obs), deterministic=self.deterministic)
+        obs = np.asarray(obs)
+        if self.recurrent:
+            start = self._state is None or self._state[0].shape[1] != len(obs)
+            actions, state = self.model.predict(
+                obs,
+                state=None if start else self._state,
+                episode_start=np.full(len(obs), start),
+                deterministic=self.deterministic,
+            )
+            self._state = state
+            return np.asarray(actions, dtype=np.int64).reshape(-1)
+        actions, _ = self.model.predict(obs, deterministic=self.deterministic)
         return np.asarray(actions, dtype=np.int64).reshape(-1)
+
+    def reset(self) -> None:
+        """Forget a recurrent policy's memory (a new set of episodes begins)."""
+        self._state = None
 
     def act_dict(self, observations: dict[str, np.ndarray]) -> dict[str, int]:
         agents = list(observations)

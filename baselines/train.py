@@ -23,6 +23,11 @@ PPO_KEYS = {
 }
 
 
+#: The PPO variants a training config may name (``[ppo] algorithm``): SB3's PPO, and
+#: sb3-contrib's RecurrentPPO (an LSTM policy: memory for a carrier that senses nothing).
+ALGORITHMS = ("PPO", "RecurrentPPO")
+
+
 def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
     """A training TOML as a dict, with only the given top-level tables allowed."""
     with open(path, "rb") as f:
@@ -42,11 +47,12 @@ def load_training_config(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     cfg = read_tables(path, {"env", "vec", "ppo", "train", "distribution"})
     ppo = dict(cfg.get("ppo", {}))
-    bad = set(ppo) - PPO_KEYS - {"policy", "net_arch"}
+    extra = {"policy", "net_arch", "algorithm"}
+    bad = set(ppo) - PPO_KEYS - extra
     if bad:
-        raise ValueError(
-            f"{path}: unknown [ppo] keys {sorted(bad)}; expected {sorted(PPO_KEYS | {'policy', 'net_arch'})}"
-        )
+        raise ValueError(f"{path}: unknown [ppo] keys {sorted(bad)}; expected {sorted(PPO_KEYS | extra)}")
+    if ppo.get("algorithm", "PPO") not in ALGORITHMS:
+        raise ValueError(f"{path}: [ppo] algorithm = {ppo['algorithm']!r}: expected one of {', '.join(ALGORITHMS)}")
     for section, keys in {
         "vec": {"num_worlds", "threads", "seed"},
         "train": {"total_timesteps", "checkpoint_every", "out_dir", "seed", "init"},
@@ -141,9 +147,18 @@ def train(
         )
     except ValueError as e:
         raise ValueError(f"{cfg['_path']}: {e}") from None
-    policy = ppo.pop("policy", "MlpPolicy")
+    algorithm = ppo.pop("algorithm", "PPO")
     net_arch = ppo.pop("net_arch", [64, 64])
-    model = PPO(policy, venv, seed=seed, verbose=0, policy_kwargs={"net_arch": list(net_arch)}, **ppo)
+    if algorithm == "RecurrentPPO":
+        try:
+            from sb3_contrib import RecurrentPPO as Algo
+        except ImportError as e:
+            raise ImportError("[ppo] algorithm = 'RecurrentPPO' needs sb3-contrib: pip install 'xsycon[rl]'") from e
+        policy = ppo.pop("policy", "MlpLstmPolicy")
+    else:
+        Algo = PPO
+        policy = ppo.pop("policy", "MlpPolicy")
+    model = Algo(policy, venv, seed=seed, verbose=0, policy_kwargs={"net_arch": list(net_arch)}, **ppo)
     if tr.get("init"):
         # Start from a trained model's weights (same network), e.g. a curriculum's first stage.
         # Relative to the working directory, like out_dir (a config may be packaged data).

@@ -15,6 +15,15 @@ CONFIGS = ROOT / "configs"
 REFERENCE = ROOT.parent / "shared" / "reference" / "netlogo_runs_calibration.csv"
 
 
+@pytest.fixture(autouse=True, scope="session")
+def sb3_log_dir(tmp_path_factory):
+    """SB3 makes a folder for its default logger (tempdir/SB3-<date>) whenever a model
+    learns without one set; keep those inside pytest's own temporary folders (the test
+    processes and their CLI subprocesses inherit the variable)."""
+    os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3-logs"))
+    yield
+
+
 def env_config_files() -> list[Path]:
     """Every env/model config in configs/ (sweep and training files excluded)."""
     files = []

@@ -308,3 +308,34 @@ def test_bad_rule_files_are_named(tmp_path):
         DistilledPolicy(p)
     with pytest.raises(FileNotFoundError, match="no such file"):
         DistilledPolicy(tmp_path / "none.json")
+
+
+def test_recurrent_ppo_trains_and_keeps_its_memory_in_evaluation(tmp_path):
+    pytest.importorskip("sb3_contrib")
+    paper = xs.config_path("paper.toml")
+    t = tmp_path / "r.toml"
+    t.write_text(
+        f'[env]\nbase = "{paper}"\nmax_ticks = 40\nnum_carriers = 5\n[vec]\nnum_worlds = 2\n'
+        '[ppo]\nalgorithm = "RecurrentPPO"\nn_steps = 20\nbatch_size = 100\nn_epochs = 1\nnet_arch = [16]\n'
+        "[train]\ntotal_timesteps = 400\n"
+    )
+    cli("train", str(t), "--out", str(tmp_path / "run"))
+    from baselines.learned import LearnedPolicy
+
+    pol = LearnedPolicy(tmp_path / "run" / "model.zip")
+    assert type(pol.model).__name__ == "RecurrentPPO" and pol.recurrent
+    obs = np.zeros((6, 21), np.float32)
+    pol(obs)
+    h = pol._state[0].copy()
+    assert h.shape[1] == 6 and np.abs(h).sum() > 0  # memory of the first step, per agent
+    pol(obs)
+    assert not np.array_equal(pol._state[0], h)  # carried on, not restarted
+    pol(np.zeros((3, 21), np.float32))
+    assert pol._state[0].shape[1] == 3  # a batch of another size starts afresh
+    env = tmp_path / "env.toml"
+    env.write_text("max_ticks = 60\nnum_carriers = 5\n")
+    cli("eval", str(env), "--policy", str(tmp_path / "run" / "model.zip"), "--episodes", "2", "--out", str(tmp_path / "e"))
+    bad = tmp_path / "bad.toml"
+    bad.write_text(t.read_text().replace('"RecurrentPPO"', '"SAC"'))
+    r = cli("train", str(bad), "--out", str(tmp_path / "b"), check=False)
+    assert r.returncode == 2 and "algorithm = 'SAC': expected one of PPO, RecurrentPPO" in r.stderr
