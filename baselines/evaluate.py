@@ -212,7 +212,7 @@ def grid_cli(args: Any) -> int:
     import shlex
     import sys
 
-    from baselines.grid_eval import evaluate_grid, heatmaps, read_grid, summary_markdown
+    from baselines.grid_eval import evaluate_grid, gap_markdown, heatmaps, read_grid, summary_markdown
 
     if args.configs or args.set or args.turns:
         raise ValueError("--grid takes its settings from the sweep file: drop the configs, --set and --turns")
@@ -225,6 +225,10 @@ def grid_cli(args: Any) -> int:
     others = [p for p in dict.fromkeys(r["policy"] for r in rows) if p != "greedy"]
     command = "xsycon " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     text = summary_markdown(rows, others) if others else "greedy only: nothing to compare\n"
+    if "oracle" in others:
+        local = [p for p in ["greedy", *others] if p != "oracle"]
+        text += "\nAgainst the full-information oracle (policy / oracle, on the oracle's episodes):\n\n"
+        text += gap_markdown(rows, local)
     Path(args.out).with_suffix(".md").write_text(f"Made by: `{command}`\n\n" + text)
     print(text)
     if others:

@@ -216,7 +216,7 @@ def heatmaps(rows: list[dict[str, Any]], policies: list[str], out: str | Path, c
     # A key the grid does not vary is one row or column of blocks.
     values = {k: sorted({s.get(k, np.nan) for s in any_rows}) for k in ("num_carriers", "p_new_de", "hazard", "kappa")}
     cs, ps, hs, ks = (values[k] for k in ("num_carriers", "p_new_de", "hazard", "kappa"))
-    fig, axes = plt.subplots(len(policies), 2, figsize=(13, 5.6 * len(policies)), squeeze=False)
+    fig, axes = plt.subplots(len(policies), 2, figsize=(13, 4.8 * len(policies) + 0.8), squeeze=False)
     for r, pol in enumerate(policies):
         grids = {m: np.full((len(ks) * len(cs), len(hs) * len(ps)), np.nan) for m in ("ratio", "miss")}
         for s in table[pol]:
@@ -276,5 +276,26 @@ def summary_markdown(rows: list[dict[str, Any]], policies: list[str], baseline: 
         lines.append(
             f"| {pol} | {len(t)} | {np.median(ratio):.3f} ({ratio.min():.3f} - {ratio.max():.3f}) "
             f"| {int((ratio <= 0.5).sum())} | {worse} | {miss:.4f} ({miss_g:.4f}) |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def gap_markdown(rows: list[dict[str, Any]], policies: list[str], reference: str = "oracle") -> str:
+    """What the local policies lose to ``reference`` (the oracle): per policy and swarm
+    size, the median ratio of time in system over the settings (paired episodes)."""
+    sizes = sorted({r["num_carriers"] for r in rows if "num_carriers" in r})
+    head = " | ".join(f"C {c:g}" for c in sizes)
+    lines = [
+        f"| policy | TiS / {reference}'s: median (max) over all settings | {head} |",
+        "|---|---|" + "---|" * len(sizes),
+    ]
+    for pol in policies:
+        t = paired(rows, pol, reference=reference)
+        if not t:
+            continue
+        ratio = np.array([s["mean_latency_ratio"] for s in t])
+        by_c = [np.median([s["mean_latency_ratio"] for s in t if s.get("num_carriers") == c]) for c in sizes]
+        lines.append(
+            f"| {pol} | {np.median(ratio):.2f} ({ratio.max():.2f}) | " + " | ".join(f"{v:.2f}" for v in by_c) + " |"
         )
     return "\n".join(lines) + "\n"

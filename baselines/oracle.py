@@ -15,7 +15,8 @@ never done, so every demand gets a carrier first, the nearest in travel time); t
 travel times are breadth-first distances on the grid around obstructed patches, to the
 patches from which a carrier surely serves (the whole patch within service_radius). A
 demand older than ``miss_cutoff`` minus its completion time would be missed anyway, so
-completion times count double past the cut-off. The plan is remade whenever the world
+completion times count double past the cut-off. A demand whose sure patches are all
+blocked is served from the free patches whose centre is within the radius. The plan is remade whenever the world
 changes (a demand appears or ends, a patch is blocked or freed); in between, carriers
 follow their distance fields, and a carrier within service_radius of its demand stays.
 Carriers the plan leaves free (nothing for them to speed up) stay where they are.
@@ -30,6 +31,7 @@ import numpy as np
 from xsycon_env import _core
 
 STAY = 0
+SIDESTEP = 5
 #: Env actions 1..4 move to the N, E, S, W neighbour patch (SPEC 7 moves).
 MOVES = np.array([1, 2, 3, 4])
 #: A demand with no carrier: its completion time for the plan (larger than any real one).
@@ -98,15 +100,17 @@ class _Plan:
             [((iy + 1) % h) * wd + ix, iy * wd + (ix + 1) % wd, ((iy - 1) % h) * wd + ix, iy * wd + (ix - 1) % wd],
             axis=1,
         )
-        # Offsets whose whole patch lies within the service radius: there a carrier serves
-        # wherever in the patch it stands.
-        r = int(np.ceil(self.radius))
-        self.sure = [
-            (dx, dy)
-            for dx in range(-r, r + 1)
-            for dy in range(-r, r + 1)
-            if np.hypot(abs(dx) + 0.5, abs(dy) + 0.5) <= self.radius
-        ] or [(0, 0)]
+        # Where to send a carrier, best first: offsets whose whole patch lies within the
+        # service radius (there it serves wherever in the patch it stands), then those
+        # whose centre does (a demand walled in by blocked patches can still be served
+        # from beyond them), then the ring just outside (to wait for a way in).
+        r = int(np.ceil(self.radius)) + 1
+        offsets = [(dx, dy) for dx in range(-r, r + 1) for dy in range(-r, r + 1)]
+        self.rings = [
+            [o for o in offsets if np.hypot(abs(o[0]) + 0.5, abs(o[1]) + 0.5) <= self.radius] or [(0, 0)],
+            [o for o in offsets if np.hypot(*o) <= self.radius],
+            [o for o in offsets if np.hypot(*o) <= self.radius + 1],
+        ]
         self.key: tuple[Any, ...] | None = None
 
     def _patches(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -119,15 +123,28 @@ class _Plan:
         n = len(self.ids)
         self.fields = np.empty((n, self.height * self.width), dtype=np.float64)
         free = ~obstructed.reshape(-1)
+        here = self._patches(world.carriers[:, 0], world.carriers[:, 1])
+        self.walled = np.zeros(n, dtype=bool)
         for d in range(n):
-            targets = [
-                ((demands["pycor"][d] + dy - self.min_py) % self.height) * self.width
-                + (demands["pxcor"][d] + dx - self.min_px) % self.width
-                for dx, dy in self.sure
-            ]
-            reachable = [t for t in targets if free[t]] or targets
+            for ring in self.rings:
+                targets = [
+                    ((demands["pycor"][d] + dy - self.min_py) % self.height) * self.width
+                    + (demands["pxcor"][d] + dx - self.min_px) % self.width
+                    for dx, dy in ring
+                ]
+                reachable = [t for t in targets if free[t]]
+                if reachable:
+                    break
+            else:
+                reachable = targets  # boxed in entirely: no free patch near it
             dist = _core.grid_distances(obstructed, reachable).reshape(-1).astype(np.float64)
             dist[dist < 0] = np.inf
+            self.walled[d] = not np.isfinite(dist[here]).any()
+            if self.walled[d]:
+                # No compass path from any carrier (a pocket of free patches inside blocked
+                # ones): head straight for it and slip through diagonal gaps by sidestepping,
+                # as carriers with continuous positions can.
+                dist = _core.grid_distances(np.zeros_like(obstructed), reachable).reshape(-1).astype(np.float64)
             self.fields[d] = dist
         self.assign = np.full(len(world.carriers), -1, dtype=np.int64)
         if n:
@@ -216,6 +233,12 @@ class _Plan:
         best = dist.argmin(axis=1)
         ok = np.isfinite(dist[np.arange(len(k)), best])
         actions[k[ok]] = MOVES[best[ok]]
+        walled = self.walled[d]
+        if walled.any():
+            # Toward a walled-in demand: the straight way; where it is blocked, sidestep.
+            straight = self.fields[d[walled][:, None], nb[walled]].argmin(axis=1)
+            open_ahead = free[nb[walled][np.arange(walled.sum()), straight]]
+            actions[k[walled]] = np.where(open_ahead, MOVES[straight], SIDESTEP)
         return actions
 
 

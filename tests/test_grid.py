@@ -334,7 +334,16 @@ def test_recurrent_ppo_trains_and_keeps_its_memory_in_evaluation(tmp_path):
     assert pol._state[0].shape[1] == 3  # a batch of another size starts afresh
     env = tmp_path / "env.toml"
     env.write_text("max_ticks = 60\nnum_carriers = 5\n")
-    cli("eval", str(env), "--policy", str(tmp_path / "run" / "model.zip"), "--episodes", "2", "--out", str(tmp_path / "e"))
+    cli(
+        "eval",
+        str(env),
+        "--policy",
+        str(tmp_path / "run" / "model.zip"),
+        "--episodes",
+        "2",
+        "--out",
+        str(tmp_path / "e"),
+    )
     bad = tmp_path / "bad.toml"
     bad.write_text(t.read_text().replace('"RecurrentPPO"', '"SAC"'))
     r = cli("train", str(bad), "--out", str(tmp_path / "b"), check=False)
