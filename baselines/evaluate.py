@@ -222,7 +222,8 @@ def grid_cli(args: Any) -> int:
         args.policy = ["greedy", *args.policy]  # the reference every difference is taken to
     path = evaluate_grid(args.grid, args.policy, episodes=args.episodes, seed=args.seed, out=args.out)
     rows = read_grid(path)
-    others = [p for p in dict.fromkeys(r["policy"] for r in rows) if p != "greedy"]
+    # The oracle last: it is the ceiling the others are read against.
+    others = sorted((p for p in dict.fromkeys(r["policy"] for r in rows) if p != "greedy"), key=lambda p: p == "oracle")
     command = "xsycon " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     text = summary_markdown(rows, others) if others else "greedy only: nothing to compare\n"
     if "oracle" in others:

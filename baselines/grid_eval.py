@@ -209,14 +209,14 @@ def heatmaps(rows: list[dict[str, Any]], policies: list[str], out: str | Path, c
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import LogNorm, TwoSlopeNorm
+    from matplotlib.colors import TwoSlopeNorm
 
     table = {p: paired(rows, p) for p in policies}
     any_rows = next(iter(table.values()))
     # A key the grid does not vary is one row or column of blocks.
     values = {k: sorted({s.get(k, np.nan) for s in any_rows}) for k in ("num_carriers", "p_new_de", "hazard", "kappa")}
     cs, ps, hs, ks = (values[k] for k in ("num_carriers", "p_new_de", "hazard", "kappa"))
-    fig, axes = plt.subplots(len(policies), 2, figsize=(13, 4.8 * len(policies) + 0.8), squeeze=False)
+    fig, axes = plt.subplots(len(policies), 2, figsize=(13, 4.8 * len(policies) + 0.6), squeeze=False)
     for r, pol in enumerate(policies):
         grids = {m: np.full((len(ks) * len(cs), len(hs) * len(ps)), np.nan) for m in ("ratio", "miss")}
         for s in table[pol]:
@@ -231,8 +231,10 @@ def heatmaps(rows: list[dict[str, Any]], policies: list[str], out: str | Path, c
             ax = axes[r, c]
             z = grids[m]
             if m == "ratio":
-                norm = LogNorm(vmin=0.05, vmax=2.0)
-                im = ax.imshow(np.clip(z, 0.05, 2.0), origin="lower", cmap="RdBu_r", norm=norm, aspect="auto")
+                # log2 of the ratio, white at 1 (as good as greedy), blue better, red worse.
+                lz = np.log2(np.clip(z, 1 / 32, 4))
+                norm = TwoSlopeNorm(vcenter=0.0, vmin=-5.0, vmax=2.0)
+                im = ax.imshow(lz, origin="lower", cmap="RdBu_r", norm=norm, aspect="auto")
             else:
                 lim = max(0.01, float(np.nanmax(np.abs(z))))
                 norm = TwoSlopeNorm(vcenter=0.0, vmin=-lim, vmax=lim)
@@ -246,12 +248,16 @@ def heatmaps(rows: list[dict[str, Any]], policies: list[str], out: str | Path, c
             ax.set_xlabel("p_new_de (per tick) within blocks of hazard " + ", ".join(f"{h:g}" for h in hs))
             ax.set_ylabel("C (carriers) within blocks of kappa " + ", ".join(f"{k:g}" for k in ks))
             ax.set_title(f"{pol}: {label}", fontsize=10)
-            fig.colorbar(im, ax=ax, label=label)
+            bar = fig.colorbar(im, ax=ax, label=label)
+            if m == "ratio":
+                ticks = [-5, -4, -3, -2, -1, 0, 1, 2]
+                bar.set_ticks(ticks, labels=[f"{2.0**t:g}" for t in ticks])
     fig.suptitle(
-        "Paired difference to greedy on the same seeded episodes, all 256 settings of the paper's grid"
-        + (f"\nmade by: {command}" if command else "")
+        "Paired difference to greedy on the same seeded episodes, every setting of the grid"
+        + (f"\nmade by: {command}" if command else ""),
+        fontsize=10,
     )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.5 / fig.get_figheight()))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
