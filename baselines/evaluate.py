@@ -97,6 +97,15 @@ def run_episodes(
     return [dict(m, episode=i, seed=seed + i) for i, m in enumerate(metrics) if m is not None]
 
 
+def check_policies(policies: list[str], config: Any) -> None:
+    """Load every policy once (a model file, a rule), so that a bad one is named before
+    any work starts rather than after the others have run."""
+    from baselines import make_policy
+
+    for pol in policies:
+        make_policy(pol, config, seed=0)
+
+
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per (config, policy): mean and 95% CI of each reported metric, and the paired
     difference to greedy on the same episodes where greedy was run."""
@@ -168,8 +177,10 @@ def evaluate(
 
     rows: list[dict[str, Any]] = []
     paths = config_paths or [str(config_path("baseline.toml"))]
-    for path in paths:
-        cfg = load_config(path, **(overrides or {}))
+    # Every config and policy is checked before any episode runs: a bad name fails at once.
+    configs = [load_config(path, **(overrides or {})) for path in paths]
+    check_policies(policies, configs[0])
+    for path, cfg in zip(paths, configs):
         name = Path(path).stem
         for pol in policies:
             short = policy_label(pol)

@@ -141,9 +141,10 @@ def evaluate_grid(
     per policy, setting and episode, the policy's short name in ``policy``), appending
     to the rows of other policies already there (so that a long evaluation can be made
     one policy at a time). Returns the CSV's path."""
-    from baselines.evaluate import policy_label
+    from baselines.evaluate import check_policies, policy_label
 
     config, keys, settings = grid_settings(sweep)
+    check_policies(policies, config)  # a bad policy is named before hours of the others
     path = Path(out).with_suffix(".csv")
     path.parent.mkdir(parents=True, exist_ok=True)
     kept: list[dict[str, Any]] = []
@@ -152,9 +153,15 @@ def evaluate_grid(
         with open(path, newline="") as f:
             kept = [r for r in csv.DictReader(f) if r["policy"] not in names]
     rows = list(kept)
+    done: list[str] = []
     for pol, name in zip(policies, names):
-        for r in run_grid(config, settings, pol, episodes, seed, progress=progress):
-            rows.append({"policy": name, **r})
+        try:
+            found = run_grid(config, settings, pol, episodes, seed, progress=progress)
+        except KeyboardInterrupt:
+            kept_note = f"the rows of {', '.join(done)} are in {path}" if done else f"{path} is unchanged"
+            raise KeyboardInterrupt(f"{name} was not finished; {kept_note}") from None
+        rows.extend({"policy": name, **r} for r in found)
+        done.append(name)
         # Written after each policy: an interrupted evaluation keeps the finished ones.
         tmp = path.with_suffix(".csv.tmp")
         with open(tmp, "w", newline="") as f:

@@ -225,3 +225,44 @@ def test_plain_install_finds_shipped_configs():
     with pytest.raises(FileNotFoundError, match="nope.toml"):
         xs.config_path("nope.toml")
     assert os.path.samefile(xs.config_path("paper.toml").parent, Path(xs.__file__).parent / "configs")
+
+
+def test_a_bad_policy_is_named_before_any_episode_runs(tmp_path):
+    """With greedy first and a missing model second, the error comes at once, not after
+    greedy's episodes (over a grid that would be minutes of work thrown away)."""
+    for args in (
+        ["eval", "--grid", str(xs.config_path("paper_sweep.toml"))],
+        ["eval", str(xs.config_path("baseline.toml")), "--episodes", "50"],
+    ):
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "xsycon_env.cli",
+                *args,
+                "--policy",
+                "greedy",
+                "--policy",
+                "nosuch.zip",
+                "--out",
+                str(tmp_path / "e"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert r.returncode == 2 and "nosuch.zip" in r.stderr and "Traceback" not in r.stderr
+        assert "tick" not in r.stderr, "greedy's episodes ran (a progress bar) before the bad policy was named"
+        assert not (tmp_path / "e.csv").exists()
+
+
+def test_ctrl_c_stops_a_grid_evaluation_and_keeps_finished_policies(tmp_path):
+    spec = tmp_path / "g.toml"
+    spec.write_text("max_ticks = 100000\nde_quota = 0\n[sweep]\n[sweep.grid]\nnum_carriers = [10, 25]\n")
+    r, waited = _interrupt(["eval", "--grid", str(spec), "--policy", "random", "--out", "ev"], 3.0, tmp_path)
+    assert r.returncode == 130, r.stderr
+    # Tolerance: a tick of this small grid takes well under a millisecond; 5 s allows for load.
+    assert waited < 5.0, waited
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.endswith("xsycon eval: interrupted; greedy was not finished; ev.csv is unchanged"), r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "ev.csv").exists()
