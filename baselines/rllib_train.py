@@ -44,6 +44,8 @@ ENVS = ("native", "pettingzoo")
 POLICY = "shared"
 #: The SPEC metrics logged per ended episode (``episode/NAME`` in RLlib's results).
 EPISODE_METRICS = ("miss_rate", "mean_latency", "mean_ttfr", "service_throughput")
+#: Metrics that SPEC 10 sets to -1 when undefined (no demand ended / none reached).
+UNDEFINED_AS_MINUS_ONE = ("mean_latency", "mean_ttfr")
 
 
 def log_spec_metrics(*, episode: Any, metrics_logger: Any = None, **_: Any) -> None:
@@ -55,6 +57,10 @@ def log_spec_metrics(*, episode: Any, metrics_logger: Any = None, **_: Any) -> N
         m = info.get("metrics") if isinstance(info, dict) else None
         if m:
             for k in EPISODE_METRICS:
+                # SPEC 10: mean_latency and mean_ttfr are -1 when no demand ended or was
+                # reached; such an episode has no value to average in.
+                if k in UNDEFINED_AS_MINUS_ONE and float(m[k]) < 0:
+                    continue
                 metrics_logger.log_value(f"episode/{k}", float(m[k]))
             return
 

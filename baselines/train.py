@@ -109,7 +109,9 @@ def progress_callback(total: int):
                 if m is not None and id(m) not in seen:
                     seen.add(id(m))
                     for k in ("miss_rate", "mean_latency", "mean_ttfr", "service_throughput"):
-                        self.logger.record_mean(f"episode/{k}", m[k])
+                        # -1 = undefined (SPEC 10: no demand ended or was reached): not averaged in.
+                        if not (k in ("mean_latency", "mean_ttfr") and m[k] < 0):
+                            self.logger.record_mean(f"episode/{k}", m[k])
             return True
 
         def _on_training_end(self) -> None:

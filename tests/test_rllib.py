@@ -136,3 +136,31 @@ def test_an_unknown_rllib_env_route_is_named(tmp_path):
     )
     assert r.returncode == 2 and "env = 'gym': expected one of native, pettingzoo" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_undefined_metrics_are_not_averaged_in():
+    """SPEC 10's -1 (no demand ended) must not pull the logged mean below zero."""
+    from baselines.rllib_train import log_spec_metrics
+
+    class Episode:
+        def __init__(self, m):
+            self.m = m
+
+        def get_infos(self, _):
+            return {"carrier_0": {"metrics": self.m}}
+
+    class Logger:
+        def __init__(self):
+            self.values = {}
+
+        def log_value(self, k, v):
+            self.values.setdefault(k, []).append(v)
+
+    log = Logger()
+    for m in (
+        {"miss_rate": 0.0, "mean_latency": -1.0, "mean_ttfr": -1.0, "service_throughput": 0.0},
+        {"miss_rate": 0.1, "mean_latency": 80.0, "mean_ttfr": 20.0, "service_throughput": 0.03},
+    ):
+        log_spec_metrics(episode=Episode(m), metrics_logger=log)
+    assert log.values["episode/mean_latency"] == [80.0] and log.values["episode/mean_ttfr"] == [20.0]
+    assert log.values["episode/miss_rate"] == [0.0, 0.1]
