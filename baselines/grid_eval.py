@@ -121,9 +121,9 @@ def run_grid(
             advance(bar, bar.n + 1)
         bar.total = bar.n
     rows = []
+    by_key = dict(zip(runs, groups))
     for s in settings:
-        key = tuple(sorted((k, v) for k, v in s.items() if greedy or k not in GREEDY_ONLY))
-        g = next(g for g in groups if tuple(sorted(g["setting"].items())) == key)
+        g = by_key[tuple(sorted((k, v) for k, v in s.items() if greedy or k not in GREEDY_ONLY))]
         for i, m in enumerate(g["metrics"]):
             rows.append({**s, "episode": i, "seed": seed + i, **{k: m[k] for k in METRICS}})
     return rows

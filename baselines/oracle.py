@@ -48,9 +48,14 @@ def completion_times(remaining: float, arrivals: np.ndarray, candidates: np.ndar
     j = np.arange(len(prefix))
     with_candidate = ((remaining + prefix[None, :] + candidates[:, None]) / (j + 1)[None, :]).min(axis=1)
     if len(arrivals):
-        alone = ((remaining + prefix[1:]) / j[1:]).min()
-        return np.minimum(with_candidate, alone)
+        return np.minimum(with_candidate, water_level(remaining, arrivals))
     return with_candidate
+
+
+def water_level(remaining: float, arrivals: np.ndarray) -> float:
+    """The completion time of a demand with ``remaining`` work served by carriers
+    arriving at ``arrivals`` (sorted, at least one): min over k of the first k's level."""
+    return float(((remaining + np.cumsum(arrivals)) / np.arange(1, len(arrivals) + 1)).min())
 
 
 class OraclePolicy:
@@ -183,14 +188,8 @@ class _Plan:
             free_carriers[k] = False
             arrivals[d].append(float(travel[k, d]))
             arrivals[d].sort()
-            current[d] = self._level(work[d], arrivals[d])
+            current[d] = water_level(work[d], np.array(arrivals[d]))
             gains[:, d] = self._gain(d, current[d], work[d], age[d], arrivals[d], travel[:, d])
-
-    @staticmethod
-    def _level(work: float, arrivals: list[float]) -> float:
-        a = np.array(arrivals)
-        prefix = np.cumsum(a)
-        return float(((work + prefix) / np.arange(1, len(a) + 1)).min())
 
     def _cost(self, level: np.ndarray, age: float) -> np.ndarray:
         # Time in system from now; past the miss cut-off the demand is lost: count it double.
