@@ -63,6 +63,7 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["eval", "--grid", str(xs.config_path("baseline.toml")), "--policy", "random"], ["[sweep.grid]"]),
         (["eval", str(xs.config_path("baseline.toml")), "--policy", "nosuch.json"], ["nosuch.json", "no such file"]),
         (["distill", "nosuch.zip", "--out", "r.json", "--ticks", "1"], ["nosuch.zip"]),
+        (["render", "--policy", "oracle", "--out", "o.gif", "--frames", "2"], ["--policy oracle", "xsycon eval"]),
         (["distill", "x.zip", "--out", "r.json", "--leaves", "1"], ["--leaves"]),
         (["eval", "--seed", str(2**64 - 1), "--episodes", "2", "--policy", "greedy"], ["seeds beyond"]),
         (["validate", "--reference", "r.csv", "--seeds", "1"], ["--seeds", "variance"]),

@@ -216,6 +216,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     check_animation_path(args.out)  # before any work: a bad name or a missing ffmpeg
     config = _config(args.config, args.set)
     policy = make_policy(args.policy, config, seed=args.seed)
+    if getattr(policy, "needs_worlds", False):
+        raise ValueError(
+            f"--policy {args.policy}: acts on the whole world's state, not on each carrier's observation, "
+            "so it runs in xsycon eval, not in render"
+        )
     observation = getattr(policy, "observation", None)
     if observation is not None:
         config = config.replace(observation=observation)  # a learned model's own inputs
