@@ -62,6 +62,11 @@ class LearnedPolicy:
         # A recurrent policy's memory, one row per agent of the batch it acts on; a batch
         # of another size starts afresh (a new evaluation).
         self.recurrent = self.model is not None and type(self.model).__name__ == "RecurrentPPO"
+        # A centralised-critic (MAPPO) model was trained on [observation | pooled state];
+        # its actor reads the observation only, so the rest is padded with zeros.
+        self.padding = 0
+        if self.model is not None and _policy_module(self.path) == "baselines.central_critic":
+            self.padding = int(self.model.observation_space.shape[0]) - int(self.model.policy.local_size)
         self._state: Any = None
         self.observation: dict[str, Any] | None = None
         # The env config saved by `xsycon train`: beside the model, or one level up for
@@ -81,6 +86,8 @@ class LearnedPolicy:
                 out = self.module.forward_inference({"obs": torch.as_tensor(np.asarray(obs, dtype=np.float32))})
             return out["action_dist_inputs"].argmax(dim=-1).numpy().astype(np.int64).reshape(-1)
         obs = np.asarray(obs)
+        if self.padding:
+            obs = np.concatenate([obs, np.zeros((len(obs), self.padding), obs.dtype)], axis=1)
         if self.recurrent:
             start = self._state is None or self._state[0].shape[1] != len(obs)
             actions, state = self.model.predict(

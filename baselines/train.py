@@ -23,9 +23,14 @@ PPO_KEYS = {
 }
 
 
-#: The PPO variants a training config may name (``[ppo] algorithm``): SB3's PPO, and
-#: sb3-contrib's RecurrentPPO (an LSTM policy: memory for a carrier that senses nothing).
-ALGORITHMS = ("PPO", "RecurrentPPO")
+#: The PPO variants a training config may name (``[ppo] algorithm``): SB3's PPO;
+#: sb3-contrib's RecurrentPPO (an LSTM policy: memory for a carrier that senses nothing);
+#: MAPPO, PPO with a centralised critic that also sees the pooled global state while the
+#: actor stays local (:mod:`baselines.central_critic`).
+ALGORITHMS = ("PPO", "RecurrentPPO", "MAPPO")
+
+#: Policy keyword arguments a training config may set in [ppo], besides net_arch.
+POLICY_KEYS = {"lstm_hidden_size"}
 
 
 def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
@@ -41,21 +46,47 @@ def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
     return cfg
 
 
-def load_training_config(path: str | Path) -> dict[str, Any]:
+def merge(into: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
+    """``into`` with ``changes`` laid over it, table by table (nested tables merge)."""
+    out = dict(into)
+    for k, v in changes.items():
+        out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load_training_config(path: str | Path, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """Read a training TOML: [env] (base config + overrides), [vec], [ppo], [train], and
-    optionally [distribution] (settings drawn per episode: :mod:`xsycon_env.settings`)."""
+    optionally [distribution] (settings drawn per episode: :mod:`xsycon_env.settings`).
+    ``overrides`` (tables of keys, as in the file) are laid over it before it is checked."""
     path = Path(path)
     cfg = read_tables(path, {"env", "vec", "ppo", "train", "distribution"})
+    if overrides:
+        unknown = set(overrides) - {"env", "vec", "ppo", "train", "distribution"}
+        if unknown:
+            raise ValueError(f"overrides of {path}: unknown tables {sorted(unknown)}")
+        cfg = merge(cfg, overrides)
     ppo = dict(cfg.get("ppo", {}))
-    extra = {"policy", "net_arch", "algorithm"}
+    extra = {"policy", "net_arch", "algorithm"} | POLICY_KEYS
     bad = set(ppo) - PPO_KEYS - extra
     if bad:
         raise ValueError(f"{path}: unknown [ppo] keys {sorted(bad)}; expected {sorted(PPO_KEYS | extra)}")
     if ppo.get("algorithm", "PPO") not in ALGORITHMS:
         raise ValueError(f"{path}: [ppo] algorithm = {ppo['algorithm']!r}: expected one of {', '.join(ALGORITHMS)}")
+    # "MlpPolicy" names the MLP body every variant has (RecurrentPPO puts an LSTM before
+    # it, MAPPO splits it into a local actor and a central critic), so that an arm of a
+    # study can switch the algorithm of a training config that names it.
+    policies = {"PPO": {"MlpPolicy"}, "RecurrentPPO": {"MlpPolicy", "MlpLstmPolicy"}, "MAPPO": {"MlpPolicy"}}
+    algorithm = ppo.get("algorithm", "PPO")
+    if "policy" in ppo and ppo["policy"] not in policies[algorithm]:
+        raise ValueError(
+            f"{path}: [ppo] policy = {ppo['policy']!r}: expected {' or '.join(sorted(policies[algorithm]))} "
+            f"for algorithm = {algorithm!r}"
+        )
+    if "lstm_hidden_size" in ppo and ppo.get("algorithm") != "RecurrentPPO":
+        raise ValueError(f"{path}: [ppo] lstm_hidden_size: only for algorithm = 'RecurrentPPO'")
     for section, keys in {
         "vec": {"num_worlds", "threads", "seed"},
-        "train": {"total_timesteps", "checkpoint_every", "out_dir", "seed", "init"},
+        "train": {"total_timesteps", "checkpoint_every", "out_dir", "seed", "init", "torch_threads"},
     }.items():
         bad = set(cfg.get(section, {})) - keys
         if bad:
@@ -88,7 +119,7 @@ def env_config(cfg: dict[str, Any]):
     return load_config(base_path, **env)
 
 
-def progress_callback(total: int):
+def progress_callback(total: int, show: bool = True):
     """An SB3 callback: a tqdm bar over agent-steps, and each finished episode's SPEC
     metrics logged as ``episode/*`` (so the learning curves are in the paper's terms).
     Built by a function so that importing this module does not import SB3."""
@@ -99,7 +130,7 @@ def progress_callback(total: int):
 
     class Progress(BaseCallback):
         def _on_training_start(self) -> None:
-            self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="train", mininterval=1.0)
+            self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="train", mininterval=1.0, disable=not show)
 
         def _on_step(self) -> bool:
             advance(self.bar, self.num_timesteps)
@@ -125,42 +156,72 @@ def train(
     out_dir: str | Path | None = None,
     total_timesteps: int | None = None,
     seed: int | None = None,
+    overrides: dict[str, Any] | None = None,
+    progress: bool = True,
 ) -> Path:
     """Train PPO as the config says; returns the saved model's path. Writes into the
     output folder: ``model.zip``, ``env.toml`` (the exact env config), ``train.toml`` (the
-    training config), ``progress.csv`` and TensorBoard logs, and checkpoints."""
+    training config; with ``overrides``, laid over it, also ``overrides.json``),
+    ``progress.csv`` and TensorBoard logs, and checkpoints."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.logger import configure
 
     from xsycon_env.sb3 import XSyconVecEnv
+    from xsycon_env.settings import SettingsDistribution
 
-    cfg = load_training_config(config_path)
+    cfg = load_training_config(config_path, overrides)
     vec, ppo, tr = cfg.get("vec", {}), dict(cfg.get("ppo", {})), cfg.get("train", {})
     out, seed, total, env_cfg = prepare_run(cfg, out_dir, total_timesteps, seed, "runs/train")
+    if overrides:
+        import json
+
+        (out / "overrides.json").write_text(json.dumps(overrides, indent=1) + "\n")
 
     try:
+        distribution = None
+        if "distribution" in cfg:
+            # Scenario paths in the table are relative to the training file, as [env] base.
+            distribution = SettingsDistribution(cfg["distribution"], env_cfg, base_dir=cfg["_path"].parent)
         venv = XSyconVecEnv(
             env_cfg,
             num_worlds=int(vec.get("num_worlds", 8)),
             seed=int(vec.get("seed", seed)),
             threads=int(vec.get("threads", 0)),
-            distribution=cfg.get("distribution"),
+            distribution=distribution,
         )
     except ValueError as e:
         raise ValueError(f"{cfg['_path']}: {e}") from None
     algorithm = ppo.pop("algorithm", "PPO")
-    net_arch = ppo.pop("net_arch", [64, 64])
+    policy_kwargs: dict[str, Any] = {"net_arch": list(ppo.pop("net_arch", [64, 64]))}
+    policy_kwargs.update({k: ppo.pop(k) for k in POLICY_KEYS if k in ppo})
+    # torch's own thread pool next to the env's: an LSTM's many small kernels then spend
+    # their time waiting on each other (RecurrentPPO: 120 agent-steps/s with 2 threads, 9,300
+    # with 1; PPO's MLP: 68,600 vs 60,300, docs/results.md), so RecurrentPPO defaults to 1.
+    import torch
+
+    threads = tr.get("torch_threads", 1 if algorithm == "RecurrentPPO" else None)
+    if threads is not None:
+        torch.set_num_threads(int(threads))
     if algorithm == "RecurrentPPO":
         try:
             from sb3_contrib import RecurrentPPO as Algo
         except ImportError as e:
             raise ImportError("[ppo] algorithm = 'RecurrentPPO' needs sb3-contrib: pip install 'xsycon[rl]'") from e
-        policy = ppo.pop("policy", "MlpLstmPolicy")
+        ppo.pop("policy", None)
+        policy = "MlpLstmPolicy"
+    elif algorithm == "MAPPO":
+        from baselines.central_critic import CentralCriticPolicy
+        from xsycon_env.central_state import CentralStateVecEnv
+
+        venv = CentralStateVecEnv(venv)
+        Algo, policy = PPO, CentralCriticPolicy
+        ppo.pop("policy", None)
+        policy_kwargs["local_size"] = venv.local_size
     else:
         Algo = PPO
         policy = ppo.pop("policy", "MlpPolicy")
-    model = Algo(policy, venv, seed=seed, verbose=0, policy_kwargs={"net_arch": list(net_arch)}, **ppo)
+    model = Algo(policy, venv, seed=seed, verbose=0, policy_kwargs=policy_kwargs, **ppo)
     if tr.get("init"):
         # Start from a trained model's weights (same network), e.g. a curriculum's first stage.
         # Relative to the working directory, like out_dir (a config may be packaged data).
@@ -176,7 +237,7 @@ def train(
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     # SB3 learns in whole rollouts, so it runs the budget rounded up to one: the bar's end.
     rollout = model.n_steps * venv.num_envs
-    callbacks = [progress_callback(-(-total // rollout) * rollout)]
+    callbacks = [progress_callback(-(-total // rollout) * rollout, progress)]
     every = int(tr.get("checkpoint_every", 0))
     if every > 0:
         callbacks.append(

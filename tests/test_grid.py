@@ -122,6 +122,49 @@ def test_train_on_a_distribution_from_a_model(tmp_path):
     assert r.returncode == 2 and "not a model of this network" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_scenarios_in_the_distribution_lay_their_tables_per_episode(tmp_path):
+    scen = xs.config_path("paper.toml").parent / "scenarios"
+    table = {"scenario": ["none", str(scen / "wind.toml"), str(scen / "obstacle_map.toml")], "hazard": [0.1, 0.2]}
+    env = SettingsVecEnv(None, table, num_worlds=6, seed=3, max_ticks=20, num_carriers=5)
+    seen = set()
+    for _ in range(3):
+        env.reset()
+        for w in range(env.num_worlds):
+            s, world = env.settings[w], env.world(w)
+            seen.add(s["scenario"])
+            tables = world.config.to_dict()
+            assert ("wind" in tables) == s["scenario"].endswith("wind.toml")
+            walls = world.scenario.get("walls")
+            assert (walls is not None and walls.any()) == s["scenario"].endswith("obstacle_map.toml")
+            # Only the tables: the file's own hazard (0.15) is not taken, the drawn one is.
+            assert world.config.hazard == s["hazard"] and world.config.num_carriers == 5
+    assert len(seen) == 3  # 18 draws of 3 entries: every one came up
+    # Paths relative to the file of the table (base_dir), as a training config writes them.
+    from xsycon_env.settings import SettingsDistribution
+
+    d = SettingsDistribution({"scenario": ["../scenarios/wind.toml"]}, xs.load_config(), base_dir=scen.parent / "train")
+    assert "wind" in d.apply(xs.load_config(), {"scenario": "../scenarios/wind.toml"}).to_dict()
+
+
+@pytest.mark.parametrize(
+    "entries, message",
+    [
+        (["nowhere.toml"], "scenario 'nowhere.toml': no such config file"),
+        ([3], "expected paths to scenario configs"),
+        ("wind.toml", "expected a list of scenario configs"),
+        (["../paper.toml"], "has no scenario table"),
+        (["large.toml"], "large.toml"),  # 129 x 129 rows of map on a 33 x 33 world
+    ],
+)
+def test_bad_scenario_entries_are_named(entries, message):
+    from xsycon_env.settings import SettingsDistribution
+
+    with pytest.raises(ValueError, match=message):
+        SettingsDistribution(
+            {"scenario": entries}, xs.load_config(), base_dir=xs.config_path("paper.toml").parent / "scenarios"
+        )
+
+
 # ---- evaluation over a grid -----------------------------------------------------------
 
 
@@ -308,43 +351,3 @@ def test_bad_rule_files_are_named(tmp_path):
         DistilledPolicy(p)
     with pytest.raises(FileNotFoundError, match="no such file"):
         DistilledPolicy(tmp_path / "none.json")
-
-
-def test_recurrent_ppo_trains_and_keeps_its_memory_in_evaluation(tmp_path):
-    pytest.importorskip("sb3_contrib")
-    paper = xs.config_path("paper.toml")
-    t = tmp_path / "r.toml"
-    t.write_text(
-        f'[env]\nbase = "{paper}"\nmax_ticks = 40\nnum_carriers = 5\n[vec]\nnum_worlds = 2\n'
-        '[ppo]\nalgorithm = "RecurrentPPO"\nn_steps = 20\nbatch_size = 100\nn_epochs = 1\nnet_arch = [16]\n'
-        "[train]\ntotal_timesteps = 400\n"
-    )
-    cli("train", str(t), "--out", str(tmp_path / "run"))
-    from baselines.learned import LearnedPolicy
-
-    pol = LearnedPolicy(tmp_path / "run" / "model.zip")
-    assert type(pol.model).__name__ == "RecurrentPPO" and pol.recurrent
-    obs = np.zeros((6, 21), np.float32)
-    pol(obs)
-    h = pol._state[0].copy()
-    assert h.shape[1] == 6 and np.abs(h).sum() > 0  # memory of the first step, per agent
-    pol(obs)
-    assert not np.array_equal(pol._state[0], h)  # carried on, not restarted
-    pol(np.zeros((3, 21), np.float32))
-    assert pol._state[0].shape[1] == 3  # a batch of another size starts afresh
-    env = tmp_path / "env.toml"
-    env.write_text("max_ticks = 60\nnum_carriers = 5\n")
-    cli(
-        "eval",
-        str(env),
-        "--policy",
-        str(tmp_path / "run" / "model.zip"),
-        "--episodes",
-        "2",
-        "--out",
-        str(tmp_path / "e"),
-    )
-    bad = tmp_path / "bad.toml"
-    bad.write_text(t.read_text().replace('"RecurrentPPO"', '"SAC"'))
-    r = cli("train", str(bad), "--out", str(tmp_path / "b"), check=False)
-    assert r.returncode == 2 and "algorithm = 'SAC': expected one of PPO, RecurrentPPO" in r.stderr

@@ -1,4 +1,4 @@
-"""The `xsycon` command line: run, sweep, validate, render, snapshot, view, train, eval, figures."""
+"""The `xsycon` command line: run, sweep, validate, render, snapshot, view, train, eval, study, figures."""
 
 from __future__ import annotations
 
@@ -306,6 +306,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_study(args: argparse.Namespace) -> int:
+    from baselines.study import run_study
+    from xsycon_env import find_config
+
+    out = run_study(find_config(args.config))
+    print((out / "study.md").read_text(), end="")
+    print(f"wrote {out / 'study.md'}, {out / 'learning_curves.png'}, {out / 'curves.csv'}")
+    return 0
+
+
 def cmd_distill(args: argparse.Namespace) -> int:
     from baselines.distill import distill, rule_text
     from baselines.grid_eval import GREEDY_ONLY, grid_settings
@@ -513,6 +523,10 @@ def build_parser() -> argparse.ArgumentParser:
         "order, seeing the moves before them (sequential: the paper's controller); default: the config's env.turns",
     )
     sp.set_defaults(func=cmd_eval)
+
+    sp = sub.add_parser("study", help="arms x seeds of training at one budget, with learning curves (resumes)")
+    sp.add_argument("config", help="study file, e.g. configs/study/algorithms.toml")
+    sp.set_defaults(func=cmd_study)
 
     sp = sub.add_parser("distill", help="fit a small readable rule (a decision tree) to a learned policy")
     sp.add_argument("model", help="a model .zip from xsycon train")

@@ -12,7 +12,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv as SB3VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from xsycon_env import _core
-from xsycon_env.settings import SettingsVecEnv
+from xsycon_env.settings import SettingsDistribution, SettingsVecEnv
 from xsycon_env.vector import VecEnv
 
 
@@ -36,7 +36,7 @@ class XSyconVecEnv(SB3VecEnv):
         seed: int = 0,
         threads: int = 0,
         render_mode: str | None = None,
-        distribution: Mapping[str, Any] | None = None,
+        distribution: Mapping[str, Any] | SettingsDistribution | None = None,
         **overrides: Any,
     ) -> None:
         self.env: VecEnv | SettingsVecEnv

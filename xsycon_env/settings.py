@@ -6,6 +6,13 @@ A ``[distribution]`` table names config keys and what each world draws for them:
     num_carriers = [10, 25, 50, 100]        # a list: one of its values
     p_new_de = { low = 0.02, high = 0.06 }  # a range: uniform on [low, high]
     beacon_bonus = [4.0, 0.0]
+    scenario = ["none", "../scenarios/wind.toml", "../scenarios/obstacle_map.toml"]
+
+``scenario`` lists scenario configs (paths relative to the file the table is in, or
+"none": the paper's model); an episode lays the scenario tables (``[map]``, ``[wind]``,
+... of :data:`xsycon_env.config.SCENARIO_TABLES`) of the one it draws over its other
+settings. Only the tables are taken: the file's top-level keys (its C, hazard, ...) are
+not, so that the other keys of the distribution stay the only source of those.
 
 Every key but ``num_carriers`` is drawn afresh for every episode of every world, from
 that world's own seeded stream (so a run is reproducible and the worlds are
@@ -18,30 +25,69 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
 from xsycon_env import _core
-from xsycon_env.config import resolve_config
+from xsycon_env.config import SCENARIO_TABLES, resolve_config, scenario_tables
 from xsycon_env.vector import VecEnv, checked_actions
 from xsycon_env.xsycon_v0 import observation_bounds
 
 #: The table a training config uses for the distribution of settings.
 TABLE = "[distribution]"
 
+#: The ``scenario`` entry that means the paper's model (no scenario table).
+NO_SCENARIO = "none"
+
+
+def load_scenario(entry: Any, base_dir: Path) -> dict[str, Any]:
+    """The scenario tables of one ``scenario`` entry: "none" (no table) or a config file."""
+    if entry == NO_SCENARIO:
+        return {}
+    if not isinstance(entry, str):
+        raise ValueError(f"{TABLE} scenario: expected paths to scenario configs or {NO_SCENARIO!r}, got {entry!r}")
+    path = base_dir / entry
+    if not path.is_file():
+        raise ValueError(f"{TABLE} scenario {entry!r}: no such config file ({path})")
+    try:
+        tables = scenario_tables(_core.Config.load(path))
+    except _core.ConfigError as e:
+        raise ValueError(f"{TABLE} scenario {entry!r}: {e}") from None
+    if not tables:
+        raise ValueError(
+            f"{TABLE} scenario {entry!r}: has no scenario table (expected one of {', '.join(SCENARIO_TABLES)}); "
+            f"write {NO_SCENARIO!r} for the paper's model"
+        )
+    return tables
+
 
 class SettingsDistribution:
     """The validated ``[distribution]`` table: per config key, a list of choices or a
     ``{low, high}`` range. Checked against ``config``: every key must be a config key,
-    and the extremes of every key must make a valid config."""
+    and the extremes of every key must make a valid config. ``scenario`` paths are
+    relative to ``base_dir`` (the folder of the training config; default: the working
+    directory)."""
 
-    def __init__(self, table: Mapping[str, Any], config: _core.Config) -> None:
+    def __init__(
+        self, table: Mapping[str, Any], config: _core.Config, base_dir: str | os.PathLike[str] | None = None
+    ) -> None:
         if not isinstance(table, Mapping) or not table:
             raise ValueError(f"{TABLE}: expected a table of config keys, got {table!r}")
         self.choices: dict[str, list[Any]] = {}
         self.ranges: dict[str, tuple[float, float]] = {}
+        # The scenario names drawn (as written) and the tables each lays over a config.
+        self.scenarios: dict[str, dict[str, Any]] = {}
+        table = dict(table)
+        if "scenario" in table:
+            entries = table.pop("scenario")
+            if not isinstance(entries, list) or not entries:
+                raise ValueError(f"{TABLE} scenario: expected a list of scenario configs, got {entries!r}")
+            base = Path(base_dir) if base_dir is not None else Path.cwd()
+            self.scenarios = {e: load_scenario(e, base) for e in entries}
+            self.choices["scenario"] = list(entries)
         for key, spec in table.items():
             if isinstance(spec, list):
                 if not spec:
@@ -72,12 +118,23 @@ class SettingsDistribution:
             self._check(config, key, low)
             self._check(config, key, high)
 
-    @staticmethod
-    def _check(config: _core.Config, key: str, value: Any) -> None:
+    def apply(self, config: _core.Config, settings: Mapping[str, Any]) -> _core.Config:
+        """``config`` with one draw's settings (a ``scenario`` name lays its tables)."""
+        settings = dict(settings)
+        name = settings.pop("scenario", None)
+        tables = self.scenarios[name] if name is not None else {}
+        return config.replace(**settings, **tables)
+
+    def _check(self, config: _core.Config, key: str, value: Any) -> None:
         try:
-            config.replace(**{key: value})
+            cfg = self.apply(config, {key: value})
         except (_core.ConfigError, TypeError) as e:
             raise ValueError(f"{TABLE} {key} = {value!r}: {e}") from None
+        if cfg.observation_size != config.observation_size:
+            raise ValueError(
+                f"{TABLE} {key} = {value!r}: changes the observation size "
+                f"({config.observation_size} -> {cfg.observation_size}); every world must share one"
+            )
 
     @property
     def carriers(self) -> list[int] | None:
@@ -98,7 +155,7 @@ class SettingsDistribution:
         """Configs at every listed value and range end, one key at a time (for bounds)."""
         out = [config]
         for key, values in self.choices.items():
-            out += [config.replace(**{key: v}) for v in values]
+            out += [self.apply(config, {key: v}) for v in values]
         for key, (low, high) in self.ranges.items():
             out += [config.replace(**{key: low}), config.replace(**{key: high})]
         return out
@@ -164,7 +221,7 @@ class SettingsVecEnv:
         rng = self._rngs[w]
         settings = self.distribution.draw(rng)
         episode_seed = int(rng.integers(2**62))
-        cfg = self.config.replace(num_carriers=self.world_carriers[w], **settings)
+        cfg = self.distribution.apply(self.config.replace(num_carriers=self.world_carriers[w]), settings)
         env = VecEnv(cfg, num_worlds=1, seed=episode_seed, threads=1)
         self.observations[self.agents_of(w)] = env.reset()
         if w < len(self._worlds):
@@ -213,6 +270,10 @@ class SettingsVecEnv:
     def world(self, i: int) -> _core.World:
         """A copy of world ``i`` as it is now."""
         return self._worlds[i].world(0)
+
+    def state(self, i: int, out: np.ndarray | None = None) -> np.ndarray:
+        """World ``i``'s global view (as :meth:`VecEnv.state`)."""
+        return self._worlds[i].state(0, out)
 
     def render(self, world: int = 0) -> np.ndarray:
         return self._worlds[world].render(0)

@@ -170,6 +170,14 @@ class VecEnv:
         """A copy of world ``i`` as it is now (for rendering or inspection)."""
         return self._worlds.snapshot(i)
 
+    def state(self, i: int, out: np.ndarray | None = None) -> np.ndarray:
+        """World ``i``'s global view, as the ParallelEnv's ``state()`` (channels
+        ``_core.STATE_CHANNELS`` x height x width), written into ``out`` if given."""
+        if out is None:
+            out = np.zeros((len(_core.STATE_CHANNELS), self.config.world_height, self.config.world_width), np.float32)
+        self._worlds.state(i, out)
+        return out
+
     def render(self, world: int = 0) -> np.ndarray:
         """An RGB frame of world ``world``."""
         from xsycon_env import render

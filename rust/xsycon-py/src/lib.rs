@@ -830,6 +830,19 @@ impl PyVecWorlds {
         Ok((summary_dict(py, s)?, end.terminated, end.truncated))
     }
 
+    /// World `world`'s global view (as `World.state`) written into `out`, without copying
+    /// the world: float32, (len(STATE_CHANNELS), world_height, world_width).
+    fn state(&self, world: usize, out: &Bound<'_, PyAny>) -> PyResult<()> {
+        let w = self
+            .worlds
+            .worlds()
+            .get(world)
+            .ok_or_else(|| PyValueError::new_err(format!("world {world} out of range")))?;
+        let t = w.simulation().torus();
+        let mut o = buffer_mut::<f32>(out, "state", &[env::STATE_CHANNELS.len(), t.height, t.width])?;
+        w.write_state(slice_mut(&mut o)).map_err(to_py_err)
+    }
+
     /// A copy of world `world` as it is now (to render or inspect it).
     fn snapshot(&self, world: usize) -> PyResult<PyWorld> {
         let w = self

@@ -1,0 +1,200 @@
+"""More than one algorithm: the centralised critic (MAPPO), the critic's pooled view of
+the world, the study runner (arms x seeds at one budget, resumable) and its checks."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+from test_grid import cli  # the same `xsycon ...` subprocess helper as the grid tests
+
+import xsycon_env as xs
+from xsycon_env import _core
+from xsycon_env.central_state import CentralStateVecEnv, pool_state
+from xsycon_env.vector import VecEnv
+
+pytest.importorskip("stable_baselines3")
+
+
+def test_vecenv_state_is_the_worlds_own_state():
+    env = VecEnv(xs.load_config(num_carriers=6, max_ticks=50), num_worlds=3, seed=4)
+    env.reset()
+    for _ in range(5):
+        env.step(np.random.default_rng(0).integers(0, 5, env.num_agents))
+    for w in range(3):
+        snap = env.world(w)
+        ref = np.zeros((len(_core.STATE_CHANNELS), 33, 33), np.float32)
+        snap.state(ref)
+        np.testing.assert_array_equal(env.state(w), ref)
+    with pytest.raises(ValueError, match="world 3 out of range"):
+        env.state(3)
+
+
+def test_pool_state_is_log1p_of_block_means():
+    rng = np.random.default_rng(1)
+    s = rng.uniform(0, 5, (6, 33, 33)).astype(np.float32)
+    p = pool_state(s, cells=11).reshape(6, 11, 11)
+    np.testing.assert_allclose(p[2, 4, 7], np.log1p(s[2, 12:15, 21:24].mean()), rtol=1e-6)
+    # A side that is not a multiple of the block: the edge block is padded with zeros.
+    q = pool_state(s[:, :32, :32], cells=11).reshape(6, 11, 11)
+    np.testing.assert_allclose(q[0, 10, 10], np.log1p(s[0, 30:32, 30:32].sum() / 9), rtol=1e-6)
+
+
+def test_central_state_env_appends_the_pooled_state_of_each_agents_world():
+    from xsycon_env.sb3 import XSyconVecEnv
+
+    inner = XSyconVecEnv(xs.load_config(num_carriers=4, max_ticks=6), num_worlds=2, seed=2)
+    env = CentralStateVecEnv(inner)
+    obs = env.reset()
+    d = env.local_size
+    assert obs.shape == (8, d + 6 * 121) and env.observation_space.contains(obs[0])
+    for _ in range(6):
+        env.step_async(np.zeros(8, np.int64))
+        obs, _, dones, infos = env.step_wait()
+    for w in range(2):
+        rows = inner.env.agents_of(w)
+        pooled = pool_state(inner.env.state(w))
+        np.testing.assert_array_equal(obs[rows, d:], np.broadcast_to(pooled, (4, len(pooled))))
+    # The episode ended at tick 6: the terminal observation is extended too.
+    assert dones.all() and all(i["terminal_observation"].shape == (d + 726,) for i in infos)
+
+
+TINY = (
+    '[env]\nbase = "{paper}"\nmax_ticks = 40\nnum_carriers = 5\n[vec]\nnum_worlds = 2\n'
+    "[ppo]\n{ppo}n_steps = 20\nbatch_size = 100\nn_epochs = 1\nnet_arch = [16]\n[train]\ntotal_timesteps = 400\n"
+)
+
+
+def train_tiny(tmp_path, ppo: str):
+    """A 400-step training run of the given [ppo] lines; (its config, its model)."""
+    t = tmp_path / "train.toml"
+    t.write_text(TINY.format(paper=xs.config_path("paper.toml"), ppo=ppo))
+    cli("train", str(t), "--out", str(tmp_path / "run"))
+    return t, tmp_path / "run" / "model.zip"
+
+
+def eval_tiny(tmp_path, model) -> None:
+    """``xsycon eval`` of ``model`` on 2 short episodes (it must run end to end)."""
+    env = tmp_path / "env.toml"
+    env.write_text("max_ticks = 60\nnum_carriers = 5\n")
+    cli("eval", str(env), "--policy", str(model), "--episodes", "2", "--out", str(tmp_path / "e"))
+
+
+def test_recurrent_ppo_trains_and_keeps_its_memory_in_evaluation(tmp_path):
+    pytest.importorskip("sb3_contrib")
+    t, model = train_tiny(tmp_path, 'algorithm = "RecurrentPPO"\n')
+    from baselines.learned import LearnedPolicy
+
+    pol = LearnedPolicy(model)
+    assert type(pol.model).__name__ == "RecurrentPPO" and pol.recurrent
+    obs = np.zeros((6, 21), np.float32)
+    pol(obs)
+    h = pol._state[0].copy()
+    assert h.shape[1] == 6 and np.abs(h).sum() > 0  # memory of the first step, per agent
+    pol(obs)
+    assert not np.array_equal(pol._state[0], h)  # carried on, not restarted
+    pol(np.zeros((3, 21), np.float32))
+    assert pol._state[0].shape[1] == 3  # a batch of another size starts afresh
+    eval_tiny(tmp_path, model)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(t.read_text().replace('"RecurrentPPO"', '"SAC"'))
+    r = cli("train", str(bad), "--out", str(tmp_path / "b"), check=False)
+    assert r.returncode == 2 and "algorithm = 'SAC': expected one of PPO, RecurrentPPO, MAPPO" in r.stderr
+
+
+def test_mappo_actor_reads_only_the_local_observation_and_evaluates_on_the_env(tmp_path):
+    import torch
+
+    t, model = train_tiny(tmp_path, 'algorithm = "MAPPO"\n')
+    from baselines.learned import LearnedPolicy
+
+    pol = LearnedPolicy(model)
+    policy = pol.model.policy
+    assert type(policy).__name__ == "CentralCriticPolicy" and pol.padding == 726
+    x = torch.rand(7, 21 + 726)
+    y = x.clone()
+    y[:, 21:] = torch.rand(7, 726) * 5  # another world state, the same local observations
+    with torch.no_grad():
+        np.testing.assert_array_equal(
+            policy.get_distribution(x).distribution.logits, policy.get_distribution(y).distribution.logits
+        )
+        assert not torch.equal(policy.predict_values(x), policy.predict_values(y))  # the critic sees it
+    eval_tiny(tmp_path, model)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(t.read_text().replace("net_arch = [16]", "net_arch = [16]\nlstm_hidden_size = 8"))
+    r = cli("train", str(bad), "--out", str(tmp_path / "b"), check=False)
+    assert r.returncode == 2 and "lstm_hidden_size: only for algorithm = 'RecurrentPPO'" in r.stderr
+
+
+def _study(tmp_path, arms: str) -> str:
+    paper = xs.config_path("paper.toml")
+    base = tmp_path / "base.toml"
+    base.write_text(
+        f'[env]\nbase = "{paper}"\nmax_ticks = 40\nnum_carriers = 5\n[vec]\nnum_worlds = 2\n'
+        '[ppo]\npolicy = "MlpPolicy"\nn_steps = 20\nbatch_size = 100\nn_epochs = 1\nnet_arch = [16]\n'
+    )
+    study = tmp_path / "study.toml"
+    study.write_text(
+        f'[study]\nbudget = 400\nseeds = [0, 1]\neval_every = 200\neval_episodes = 2\nout_dir = "{tmp_path / "out"}"\n'
+        + arms
+    )
+    return str(study)
+
+
+ARMS = (
+    '[[arm]]\nname = "PPO"\nconfig = "base.toml"\n'
+    '[[arm]]\nname = "PPO team"\nconfig = "base.toml"\nenv = { reward = { team = true } }\n'
+    '[[arm]]\nname = "MAPPO"\nconfig = "base.toml"\nppo = { algorithm = "MAPPO" }\n'
+)
+
+
+def test_study_trains_every_arm_and_seed_once_and_resumes(tmp_path):
+    study = _study(tmp_path, ARMS)
+    r = cli("study", study)
+    out = tmp_path / "out"
+    assert "| MAPPO |" in r.stdout and "| oracle (reference) |" in r.stdout
+    with open(out / "curves.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    # 3 arms x 2 seeds x (checkpoint at 200, end at 400: the 400 checkpoint is the end).
+    assert sorted({(r["arm"], r["seed"]) for r in rows}) == sorted(
+        (a, s) for a in ("PPO", "PPO team", "MAPPO") for s in ("0", "1")
+    )
+    assert sorted({int(r["agent_steps"]) for r in rows}) == [200, 400] and len(rows) == 12
+    # The arms' tables reached their runs: the team reward in the env, MAPPO's policy.
+    team = xs.Config.from_toml((out / "ppo_team" / "seed1" / "env.toml").read_text())
+    assert (
+        team.reward["team"] and not xs.Config.from_toml((out / "ppo" / "seed1" / "env.toml").read_text()).reward["team"]
+    )
+    assert "MAPPO" in (out / "mappo" / "seed0" / "overrides.json").read_text()
+    # Seeds differ, runs of one seed are reproducible: seed 0 and 1 gave different models.
+    a, b = (out / "ppo" / f"seed{s}" / "model.zip" for s in (0, 1))
+    assert a.read_bytes() != b.read_bytes()
+    assert (out / "learning_curves.png").stat().st_size > 10_000
+    # Again: nothing is retrained or re-evaluated, the table is rewritten.
+    stamp = a.stat().st_mtime_ns
+    cli("study", study)
+    assert a.stat().st_mtime_ns == stamp
+    with open(out / "curves.csv", newline="") as f:
+        assert len(list(csv.DictReader(f))) == 12
+    # A run removed is trained again, alone.
+    import shutil
+
+    shutil.rmtree(out / "mappo" / "seed1")
+    r = cli("study", study)
+    assert "run 6/6: MAPPO, seed 1" in r.stdout and "run 1/6" not in r.stdout
+
+
+@pytest.mark.parametrize(
+    "arms, message",
+    [
+        ("", "expected at least one [[arm]] table"),
+        ('[[arm]]\nname = "A"\nconfig = "nope.toml"\n', "config 'nope.toml': no such file"),
+        ('[[arm]]\nname = "A"\nconfig = "base.toml"\n[[arm]]\nname = "A"\nconfig = "base.toml"\n', "used twice"),
+        ('[[arm]]\nname = "A"\nconfig = "base.toml"\nppo = { algorithm = "SAC" }\n', "algorithm = 'SAC'"),
+        ('[[arm]]\nname = "A"\nconfig = "base.toml"\nlearning = 1\n', "unknown keys ['learning']"),
+    ],
+)
+def test_bad_study_files_are_named(tmp_path, arms, message):
+    r = cli("study", _study(tmp_path, arms), check=False)
+    assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
