@@ -30,6 +30,7 @@ greedy and the oracle, whose values are the reference lines.
 from __future__ import annotations
 
 import csv
+import json
 import re
 import time
 from pathlib import Path
@@ -110,6 +111,18 @@ def arm_overrides(study: dict[str, Any], arm: dict[str, Any]) -> dict[str, Any]:
     return {**over, "train": train}
 
 
+def run_spec(study: dict[str, Any], arm: dict[str, Any], seed: int) -> dict[str, Any]:
+    """What makes a run: recorded in its folder, so that a changed study is not mixed
+    with runs of the old one."""
+    return {
+        "arm": arm["name"],
+        "config": arm["config"].read_text(),  # the training file's text: the same wherever it is
+        "overrides": arm_overrides(study, arm),
+        "budget": study["budget"],
+        "seed": seed,
+    }
+
+
 def checkpoints(run: Path) -> list[tuple[int, Path]]:
     """A finished run's evaluated points: (agent-steps, model) for each checkpoint and the end."""
     import tomllib
@@ -156,10 +169,19 @@ def run_study(path: str | Path, progress: bool = True) -> Path:
     out = study["out_dir"]
     out.mkdir(parents=True, exist_ok=True)
     runs = [(arm, seed) for arm in study["arms"] for seed in study["seeds"]]
+    trained = set()
     for i, (arm, seed) in enumerate(runs):
         d = run_dir(study, arm, seed)
+        spec = run_spec(study, arm, seed)
+        made = d / "study_run.json"
+        if made.exists() and json.loads(made.read_text()) != spec:
+            raise ValueError(
+                f"{d}: made by another version of arm {arm['name']!r} (its study_run.json differs from "
+                f"{study['path']}: budget, config or tables); remove the folder or choose another out_dir"
+            )
         if (d / "model.zip").exists():
             continue
+        trained.add((arm["name"], str(seed)))
         print(f"study: run {i + 1}/{len(runs)}: {arm['name']}, seed {seed}, {study['budget']:,} agent-steps")
         try:
             train(
@@ -174,7 +196,13 @@ def run_study(path: str | Path, progress: bool = True) -> Path:
             raise KeyboardInterrupt(
                 f"{e}; the finished runs are kept in {out} (run the study again to go on)"
             ) from None
+        made.write_text(json.dumps(spec, indent=1) + "\n")
     curves_csv = out / "curves.csv"
+    if trained:  # a run trained afresh: the points of its earlier model are not its own
+        kept = [r for r in _read_csv(curves_csv) if (r["arm"], r["seed"]) not in trained]
+        curves_csv.unlink(missing_ok=True)
+        for r in kept:
+            _append(curves_csv, CURVE_COLUMNS, r)
     done = {(r["arm"], int(r["seed"]), int(r["agent_steps"])) for r in _read_csv(curves_csv)}
     todo = [
         (arm, seed, steps, model)

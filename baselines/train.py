@@ -146,7 +146,12 @@ def progress_callback(total: int, show: bool = True):
             return True
 
         def _on_training_end(self) -> None:
-            self.bar.close()
+            self.close()
+
+        def close(self) -> None:
+            """End the bar (also on Ctrl-C, so that it is not redrawn after the message)."""
+            if hasattr(self, "bar"):
+                self.bar.close()
 
     return Progress()
 
@@ -237,7 +242,8 @@ def train(
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     # SB3 learns in whole rollouts, so it runs the budget rounded up to one: the bar's end.
     rollout = model.n_steps * venv.num_envs
-    callbacks = [progress_callback(-(-total // rollout) * rollout, progress)]
+    bar = progress_callback(-(-total // rollout) * rollout, progress)
+    callbacks = [bar]
     every = int(tr.get("checkpoint_every", 0))
     if every > 0:
         callbacks.append(
@@ -252,6 +258,7 @@ def train(
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        bar.close()
         model.logger.close()  # flushes and closes progress.csv and the TensorBoard writer
     seconds = time.perf_counter() - t0
     path = out / ("model_interrupted.zip" if interrupted else "model.zip")

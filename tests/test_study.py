@@ -183,6 +183,13 @@ def test_study_trains_every_arm_and_seed_once_and_resumes(tmp_path):
     shutil.rmtree(out / "mappo" / "seed1")
     r = cli("study", study)
     assert "run 6/6: MAPPO, seed 1" in r.stdout and "run 1/6" not in r.stdout
+    with open(out / "curves.csv", newline="") as f:
+        assert len(list(csv.DictReader(f))) == 12  # its points replaced, not added to
+    # A changed study is not mixed with the runs of the old one.
+    study_file = tmp_path / "study.toml"
+    study_file.write_text(study_file.read_text().replace("budget = 400", "budget = 800"))
+    r = cli("study", study, check=False)
+    assert r.returncode == 2 and "made by another version of arm 'PPO'" in r.stderr, r.stderr
 
 
 @pytest.mark.parametrize(
@@ -198,3 +205,31 @@ def test_study_trains_every_arm_and_seed_once_and_resumes(tmp_path):
 def test_bad_study_files_are_named(tmp_path, arms, message):
     r = cli("study", _study(tmp_path, arms), check=False)
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
+
+
+def test_ctrl_c_stops_a_study_and_keeps_the_model_so_far(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    study = _study(tmp_path, '[[arm]]\nname = "PPO"\nconfig = "base.toml"\n')
+    study_file = tmp_path / "study.toml"
+    study_file.write_text(study_file.read_text().replace("budget = 400", "budget = 100_000_000"))
+    p = subprocess.Popen(
+        [sys.executable, "-m", "xsycon_env.cli", "study", study],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(12)  # imports and the first rollouts of run 1 (100M agent-steps: hours)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    # Tolerance: a rollout of 40 agent-steps and saving the model take well under a second;
+    # 20 s allows for a loaded machine.
+    assert p.returncode == 130 and time.monotonic() - t0 < 20, err
+    last = err.strip().splitlines()[-1]
+    assert "interrupted" in last and "the finished runs are kept" in last and "model_interrupted.zip" in last, last
+    assert (tmp_path / "out" / "ppo" / "seed0" / "model_interrupted.zip").exists()
+    assert not (tmp_path / "out" / "ppo" / "seed0" / "model.zip").exists()  # so a rerun trains it again
