@@ -25,11 +25,11 @@ def sb3_log_dir(tmp_path_factory):
 
 
 def env_config_files() -> list[Path]:
-    """Every env/model config in configs/ (sweep and training files excluded)."""
+    """Every env/model config in configs/ (sweep, training and study files excluded)."""
     files = []
     for p in sorted(CONFIGS.rglob("*.toml")):
         text = p.read_text()
-        if "[sweep]" in text or p.parent.name == "train":
+        if "[sweep]" in text or p.parent.name in ("train", "study"):
             continue
         files.append(p)
     return files

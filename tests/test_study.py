@@ -127,6 +127,20 @@ def test_mappo_actor_reads_only_the_local_observation_and_evaluates_on_the_env(t
     assert r.returncode == 2 and "lstm_hidden_size: only for algorithm = 'RecurrentPPO'" in r.stderr
 
 
+def test_shipped_study_files_are_valid():
+    from baselines.study import arm_overrides, load_study
+    from baselines.train import env_config, load_training_config
+
+    files = sorted(xs.config_path("paper.toml").parent.glob("study/*.toml"))
+    assert files
+    for f in files:
+        study = load_study(f)
+        for arm in study["arms"]:
+            # Every arm's tables make a valid training config and env config.
+            cfg = load_training_config(arm["config"], arm_overrides(study, arm))
+            assert env_config(cfg).observation_size == 21
+
+
 def _study(tmp_path, arms: str) -> str:
     paper = xs.config_path("paper.toml")
     base = tmp_path / "base.toml"
