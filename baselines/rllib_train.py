@@ -228,6 +228,7 @@ def load_rllib_policy(path: Path) -> Any:
     a training's output folder (its final checkpoint, else the interrupted one)."""
     from ray.rllib.core.rl_module.rl_module import RLModule
 
+    path = Path(path).resolve()  # RLlib reads a checkpoint by URI: a relative path has no scheme
     for inner in ("checkpoint", "checkpoint_interrupted"):
         if (path / inner).is_dir() and not (path / "learner_group").is_dir():
             path = path / inner

@@ -52,7 +52,7 @@ def test_rllib_trains_on_a_cluster_saves_and_evaluates(cluster, tmp_path):
         "--policy",
         "greedy",
         "--policy",
-        str(out),  # the run's folder: its final checkpoint
+        "run",  # the run's folder, relative to the working directory: its final checkpoint
         "--episodes",
         "1",
         "--set",
