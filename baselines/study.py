@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomllib
 
 from baselines.train import read_tables
 
@@ -125,12 +126,14 @@ def run_spec(study: dict[str, Any], arm: dict[str, Any], seed: int) -> dict[str,
 
 def checkpoints(run: Path) -> list[tuple[int, Path]]:
     """A finished run's evaluated points: (agent-steps, model) for each checkpoint and the end."""
-    import tomllib
-
     points = {int(p.stem.split("_")[1]): p for p in (run / "checkpoints").glob("model_*_steps.zip")}
-    timing = tomllib.loads((run / "timing.toml").read_text())
-    points[int(timing["agent_steps"])] = run / "model.zip"  # the end (a checkpoint there is the same model)
+    points[int(_timing(run)["agent_steps"])] = run / "model.zip"  # the end (a checkpoint there is the same model)
     return sorted(points.items())
+
+
+def _timing(run: Path) -> dict[str, Any]:
+    """A finished run's timing.toml (agent_steps, wall_seconds)."""
+    return tomllib.loads((run / "timing.toml").read_text())
 
 
 def _read_csv(path: Path) -> list[dict[str, Any]]:
@@ -212,9 +215,7 @@ def run_study(path: str | Path, progress: bool = True) -> Path:
     ]
     for arm, seed, steps, model in tqdm(todo, desc="study: checkpoints", unit="model", disable=not progress):
         d = run_dir(study, arm, seed)
-        import tomllib
-
-        timing = tomllib.loads((d / "timing.toml").read_text())
+        timing = _timing(d)
         config = Config.from_toml((d / "env.toml").read_text())
         row = {
             "arm": arm["name"],

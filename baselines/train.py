@@ -84,6 +84,9 @@ def load_training_config(path: str | Path, overrides: dict[str, Any] | None = No
         )
     if "lstm_hidden_size" in ppo and ppo.get("algorithm") != "RecurrentPPO":
         raise ValueError(f"{path}: [ppo] lstm_hidden_size: only for algorithm = 'RecurrentPPO'")
+    threads = cfg.get("train", {}).get("torch_threads")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+        raise ValueError(f"{path}: [train] torch_threads: expected an integer >= 1, got {threads!r}")
     for section, keys in {
         "vec": {"num_worlds", "threads", "seed"},
         "train": {"total_timesteps", "checkpoint_every", "out_dir", "seed", "init", "torch_threads"},
@@ -202,30 +205,28 @@ def train(
     policy_kwargs.update({k: ppo.pop(k) for k in POLICY_KEYS if k in ppo})
     # torch's own thread pool next to the env's: an LSTM's many small kernels then spend
     # their time waiting on each other (RecurrentPPO: 120 agent-steps/s with 2 threads, 9,300
-    # with 1; PPO's MLP: 68,600 vs 60,300, docs/results.md), so RecurrentPPO defaults to 1.
+    # with 1; PPO's MLP: 68,600 vs 60,300, docs/benchmarks.md), so RecurrentPPO defaults to 1.
     import torch
 
     threads = tr.get("torch_threads", 1 if algorithm == "RecurrentPPO" else None)
     if threads is not None:
         torch.set_num_threads(int(threads))
+    ppo.pop("policy", None)  # checked above: each algorithm has its one policy class
     if algorithm == "RecurrentPPO":
         try:
             from sb3_contrib import RecurrentPPO as Algo
         except ImportError as e:
             raise ImportError("[ppo] algorithm = 'RecurrentPPO' needs sb3-contrib: pip install 'xsycon[rl]'") from e
-        ppo.pop("policy", None)
-        policy = "MlpLstmPolicy"
+        policy: Any = "MlpLstmPolicy"
     elif algorithm == "MAPPO":
         from baselines.central_critic import CentralCriticPolicy
         from xsycon_env.central_state import CentralStateVecEnv
 
         venv = CentralStateVecEnv(venv)
         Algo, policy = PPO, CentralCriticPolicy
-        ppo.pop("policy", None)
         policy_kwargs["local_size"] = venv.local_size
     else:
-        Algo = PPO
-        policy = ppo.pop("policy", "MlpPolicy")
+        Algo, policy = PPO, "MlpPolicy"
     model = Algo(policy, venv, seed=seed, verbose=0, policy_kwargs=policy_kwargs, **ppo)
     if tr.get("init"):
         # Start from a trained model's weights (same network), e.g. a curriculum's first stage.

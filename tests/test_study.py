@@ -247,3 +247,10 @@ def test_ctrl_c_stops_a_study_and_keeps_the_model_so_far(tmp_path):
     assert "interrupted" in last and "the finished runs are kept" in last and "model_interrupted.zip" in last, last
     assert (tmp_path / "out" / "ppo" / "seed0" / "model_interrupted.zip").exists()
     assert not (tmp_path / "out" / "ppo" / "seed0" / "model.zip").exists()  # so a rerun trains it again
+
+
+def test_bad_torch_threads_is_named(tmp_path):
+    t = tmp_path / "t.toml"
+    t.write_text(TINY.format(paper=xs.config_path("paper.toml"), ppo="") + "torch_threads = 0\n")
+    r = cli("train", str(t), "--out", str(tmp_path / "run"), check=False)
+    assert r.returncode == 2 and "[train] torch_threads: expected an integer >= 1, got 0" in r.stderr, r.stderr
