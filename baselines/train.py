@@ -84,9 +84,10 @@ def load_training_config(path: str | Path, overrides: dict[str, Any] | None = No
         )
     if "lstm_hidden_size" in ppo and ppo.get("algorithm") != "RecurrentPPO":
         raise ValueError(f"{path}: [ppo] lstm_hidden_size: only for algorithm = 'RecurrentPPO'")
-    threads = cfg.get("train", {}).get("torch_threads")
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
-        raise ValueError(f"{path}: [train] torch_threads: expected an integer >= 1, got {threads!r}")
+    for table, key in (("ppo", "lstm_hidden_size"), ("train", "torch_threads")):
+        v = cfg.get(table, {}).get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise ValueError(f"{path}: [{table}] {key}: expected an integer >= 1, got {v!r}")
     for section, keys in {
         "vec": {"num_worlds", "threads", "seed"},
         "train": {"total_timesteps", "checkpoint_every", "out_dir", "seed", "init", "torch_threads"},

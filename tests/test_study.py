@@ -249,8 +249,15 @@ def test_ctrl_c_stops_a_study_and_keeps_the_model_so_far(tmp_path):
     assert not (tmp_path / "out" / "ppo" / "seed0" / "model.zip").exists()  # so a rerun trains it again
 
 
-def test_bad_torch_threads_is_named(tmp_path):
+@pytest.mark.parametrize(
+    "ppo, train, message",
+    [
+        ("", "torch_threads = 0\n", "[train] torch_threads: expected an integer >= 1, got 0"),
+        ('algorithm = "RecurrentPPO"\nlstm_hidden_size = -3\n', "", "[ppo] lstm_hidden_size: expected an integer >= 1"),
+    ],
+)
+def test_bad_threads_and_lstm_sizes_are_named(tmp_path, ppo, train, message):
     t = tmp_path / "t.toml"
-    t.write_text(TINY.format(paper=xs.config_path("paper.toml"), ppo="") + "torch_threads = 0\n")
+    t.write_text(TINY.format(paper=xs.config_path("paper.toml"), ppo=ppo) + train)
     r = cli("train", str(t), "--out", str(tmp_path / "run"), check=False)
-    assert r.returncode == 2 and "[train] torch_threads: expected an integer >= 1, got 0" in r.stderr, r.stderr
+    assert r.returncode == 2 and message in r.stderr, r.stderr
