@@ -213,7 +213,9 @@ def run_study(path: str | Path, progress: bool = True) -> Path:
         for steps, model in checkpoints(run_dir(study, arm, seed))
         if (arm["name"], seed, steps) not in done
     ]
-    for arm, seed, steps, model in tqdm(todo, desc="study: checkpoints", unit="model", disable=not progress):
+    for i, (arm, seed, steps, model) in enumerate(
+        tqdm(todo, desc="study: checkpoints", unit="model", disable=not progress)
+    ):
         d = run_dir(study, arm, seed)
         timing = _timing(d)
         config = Config.from_toml((d / "env.toml").read_text())
@@ -224,7 +226,14 @@ def run_study(path: str | Path, progress: bool = True) -> Path:
             # wall time to this point, at the run's mean speed
             "wall_seconds": round(float(timing["wall_seconds"]) * steps / int(timing["agent_steps"]), 1),
         }
-        _append(curves_csv, CURVE_COLUMNS, {**row, **_evaluate(config, str(model), study)})
+        try:
+            values = _evaluate(config, str(model), study)
+        except KeyboardInterrupt:
+            raise KeyboardInterrupt(
+                f"{i} of {len(todo)} checkpoints evaluated this time are kept in {curves_csv} "
+                "(run the study again to go on)"
+            ) from None
+        _append(curves_csv, CURVE_COLUMNS, {**row, **values})
     refs_csv = out / "references.csv"
     have = {r["policy"] for r in _read_csv(refs_csv)}
     first = Config.from_toml((run_dir(study, study["arms"][0], study["seeds"][0]) / "env.toml").read_text())

@@ -261,3 +261,34 @@ def test_bad_threads_and_lstm_sizes_are_named(tmp_path, ppo, train, message):
     t.write_text(TINY.format(paper=xs.config_path("paper.toml"), ppo=ppo) + train)
     r = cli("train", str(t), "--out", str(tmp_path / "run"), check=False)
     assert r.returncode == 2 and message in r.stderr, r.stderr
+
+
+def test_ctrl_c_while_evaluating_keeps_the_points_so_far(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    study = _study(tmp_path, '[[arm]]\nname = "PPO"\nconfig = "base.toml"\n')
+    f = tmp_path / "study.toml"
+    f.write_text(
+        f.read_text().replace("eval_every = 200", "eval_every = 40").replace("eval_episodes = 2", "eval_episodes = 50")
+    )
+    base = tmp_path / "base.toml"
+    base.write_text(base.read_text().replace("max_ticks = 40", "max_ticks = 2000"))  # evaluation takes a while
+    p = subprocess.Popen(
+        [sys.executable, "-m", "xsycon_env.cli", "study", study],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    curves = tmp_path / "out" / "curves.csv"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (curves.exists() and curves.read_text().count("\n") >= 2):
+        time.sleep(0.5)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    last = err.strip().splitlines()[-1]
+    assert p.returncode == 130 and "checkpoints evaluated this time are kept in" in last, err
+    kept = curves.read_text().count("\n") - 1
+    assert 1 <= kept < 20 and f"{kept} of 20 checkpoints" in last, last  # 2 seeds x 10 points
