@@ -8,7 +8,10 @@ use crate::config::{Config, Diffusion};
 use crate::map::Map;
 use crate::torus::Torus;
 
+mod ahead;
 mod transport;
+
+pub(crate) use ahead::LookAhead;
 
 /// Define `pub fn $name` that runs `$body_fn` compiled for AVX2 when the CPU has it and
 /// for baseline x86-64 (SSE2) otherwise. The two compile the same element-wise IEEE
@@ -44,6 +47,14 @@ simd_dispatch!(
     decay_hazard, decay_hazard_avx2, decay_hazard_body, (v: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64)
 );
 simd_dispatch!(
+    /// [`decay_demand`] from `src` into `dst`.
+    decay_demand_into, decay_demand_into_avx2, decay_demand_into_body, (src: &[f64], dst: &mut [f64], keep: f64, leak: f64)
+);
+simd_dispatch!(
+    /// [`decay_hazard`] from `src` into `dst`.
+    decay_hazard_into, decay_hazard_into_avx2, decay_hazard_into_body, (src: &[f64], dst: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64)
+);
+simd_dispatch!(
     /// Diffuse field `v` (row-major, `width` columns) in place with share `d` (SPEC 4.5);
     /// see [`diffuse_body`].
     diffuse, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
@@ -67,6 +78,8 @@ pub struct Fields {
     prev_hz: Vec<f64>,
     /// Sum and sum of squares of phi_de after the last update.
     pub(crate) de_sums: (f64, f64),
+    /// The next tick's update, computed during this tick's moves (large worlds).
+    ahead: ahead::Ahead,
 }
 
 impl Fields {
@@ -80,17 +93,24 @@ impl Fields {
             prev: Vec::new(),
             prev_hz: Vec::new(),
             de_sums: (0.0, 0.0),
+            ahead: ahead::Ahead::default(),
         }
     }
 
     /// The field update of SPEC 4, in its order: decay and leak of phi_de, decay of
     /// phi_hz and its reseed on `hazard_sources` (the blocked patches), the demand sources
-    /// (`write_sources`, owned by [`crate::demands`]), then transport of phi_de and of
-    /// phi_hz (SPEC 4.5; with a map no flux through walls, with `[wind]` advection).
+    /// (`write_sources`, owned by [`crate::demands`], which writes only on the patches
+    /// `source_patches` lists), then transport of phi_de and of phi_hz (SPEC 4.5; with a
+    /// map no flux through walls, with `[wind]` advection).
     ///
     /// The two fields never read each other here, so a large world updates them on two
     /// threads at once; each field's arithmetic is the same in the same order either way,
     /// so the result is bit for bit the same whatever the thread count.
+    ///
+    /// `use_look_ahead`: take what [`Fields::look_ahead`] computed for this tick during the
+    /// last tick's moves, if anything (then phi_de's sums are left to this tick's
+    /// look-ahead). Without it, whatever was computed ahead is dropped.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn update(
         &mut self,
         cfg: &Config,
@@ -98,19 +118,26 @@ impl Fields {
         ticks: u32,
         map: Option<&Map>,
         hazard_sources: &[bool],
+        source_patches: &[u32],
         write_sources: impl FnOnce(&mut [f64]) + Send,
+        use_look_ahead: bool,
     ) {
-        let wind = cfg.wind.as_ref().map(|w| w.velocity(ticks));
-        let demand = |de: &mut Vec<f64>, scratch: &mut DiffusionScratch, prev: &mut Vec<f64>| {
-            decay_demand(de, 1.0 - cfg.decay_de, cfg.leak_de);
-            write_sources(de);
-            transport_one(de, cfg.diff_de, cfg, torus, map, wind, scratch, prev);
-            // phi_de does not change again before this tick's statistics are sampled.
-            sum_and_sumsq(de)
-        };
+        let medium = Medium::at(cfg, torus, map, ticks);
+        let computed_ahead = self.ahead.take(ticks);
+        if use_look_ahead && computed_ahead.hz {
+            std::mem::swap(&mut self.hz, &mut self.ahead.hz);
+            if computed_ahead.de {
+                self.ahead.add_sources(&mut self.de, torus.width, cfg, source_patches, write_sources);
+                std::mem::swap(&mut self.de, &mut self.ahead.de);
+            } else {
+                let (de, scratch, prev) = (&mut self.de, &mut self.scratch, &mut self.prev);
+                self.de_sums = update_demand(de, &medium, scratch, prev, write_sources);
+            }
+            return;
+        }
         let hazard = |hz: &mut Vec<f64>, scratch: &mut DiffusionScratch, prev: &mut Vec<f64>| {
             decay_hazard(hz, 1.0 - cfg.decay_hz, hazard_sources, cfg.hz_source);
-            transport_one(hz, cfg.diff_hz, cfg, torus, map, wind, scratch, prev);
+            medium.transport(hz, cfg.diff_hz, scratch, prev);
         };
         if crate::scale::is_large(self.de.len()) {
             if self.scratch_hz.rows.len() != self.hz.len() {
@@ -119,51 +146,117 @@ impl Fields {
             let (de, hz) = (&mut self.de, &mut self.hz);
             let (s_de, s_hz) = (&mut self.scratch, &mut self.scratch_hz);
             let (p_de, p_hz) = (&mut self.prev, &mut self.prev_hz);
-            let (sums, ()) = rayon::join(|| demand(de, s_de, p_de), || hazard(hz, s_hz, p_hz));
+            let (sums, ()) =
+                rayon::join(|| update_demand(de, &medium, s_de, p_de, write_sources), || hazard(hz, s_hz, p_hz));
             self.de_sums = sums;
         } else {
             // The same steps one field after the other (SPEC 4 lists phi_hz's decay before
             // phi_de's sources, but neither reads the other field, so no value changes).
-            self.de_sums = demand(&mut self.de, &mut self.scratch, &mut self.prev);
+            let (de, scratch, prev) = (&mut self.de, &mut self.scratch, &mut self.prev);
+            self.de_sums = update_demand(de, &medium, scratch, prev, write_sources);
             hazard(&mut self.hz, &mut self.scratch, &mut self.prev);
         }
     }
+
+    /// Split the fields into what this tick's moves read (phi_de, phi_hz) and the work of
+    /// computing the next tick's update from them at the same time ([`LookAhead::run`]).
+    pub(crate) fn look_ahead(&mut self) -> (&[f64], &[f64], LookAhead<'_>) {
+        if self.scratch_hz.rows.len() != self.hz.len() {
+            self.scratch_hz = DiffusionScratch::new(self.hz.len());
+        }
+        let work = LookAhead {
+            de: &self.de,
+            hz: &self.hz,
+            ahead: &mut self.ahead,
+            scratch_de: &mut self.scratch,
+            scratch_hz: &mut self.scratch_hz,
+            prev_hz: &mut self.prev_hz,
+            de_sums: &mut self.de_sums,
+        };
+        (&self.de, &self.hz, work)
+    }
 }
 
-/// SPEC 4.5 for one field with share `d`, plus the wall and wind corrections.
-#[allow(clippy::too_many_arguments)]
-fn transport_one(
-    v: &mut [f64],
-    d: f64,
-    cfg: &Config,
-    torus: &Torus,
-    map: Option<&Map>,
-    wind: Option<(f64, f64)>,
+/// phi_de's update (SPEC 4.1, 4.2, 4.4, 4.5) and its sum and sum of squares after it (phi_de
+/// does not change again before this tick's statistics are sampled).
+fn update_demand(
+    de: &mut [f64],
+    medium: &Medium<'_>,
     scratch: &mut DiffusionScratch,
     prev: &mut Vec<f64>,
-) {
-    if map.is_none() && wind.is_none() {
-        diffuse(v, torus.width, d, cfg.diffusion, scratch);
-        return;
+    write_sources: impl FnOnce(&mut [f64]),
+) -> (f64, f64) {
+    let cfg = medium.cfg;
+    decay_demand(de, 1.0 - cfg.decay_de, cfg.leak_de);
+    write_sources(de);
+    medium.transport(de, cfg.diff_de, scratch, prev);
+    sum_and_sumsq(de)
+}
+
+/// What a field's transport at one tick depends on besides the field: the stencil, the
+/// world, its walls and the wind at that tick.
+struct Medium<'a> {
+    cfg: &'a Config,
+    torus: &'a Torus,
+    map: Option<&'a Map>,
+    wind: Option<(f64, f64)>,
+}
+
+impl<'a> Medium<'a> {
+    fn at(cfg: &'a Config, torus: &'a Torus, map: Option<&'a Map>, ticks: u32) -> Medium<'a> {
+        Medium { cfg, torus, map, wind: cfg.wind.as_ref().map(|w| w.velocity(ticks)) }
     }
-    prev.clear();
-    prev.extend_from_slice(v);
-    diffuse(v, torus.width, d, cfg.diffusion, scratch);
-    transport::fix_and_advect(v, prev, torus, d, cfg.diffusion, map, wind);
+
+    /// Walls and wind off: SPEC 4.5's diffusion alone.
+    fn is_plain(&self) -> bool {
+        self.map.is_none() && self.wind.is_none()
+    }
+
+    /// SPEC 4.5 for field `v` with share `d`, plus the wall and wind corrections.
+    fn transport(&self, v: &mut [f64], d: f64, scratch: &mut DiffusionScratch, prev: &mut Vec<f64>) {
+        let kind = self.cfg.diffusion;
+        if self.is_plain() {
+            diffuse(v, self.torus.width, d, kind, scratch);
+            return;
+        }
+        prev.clear();
+        prev.extend_from_slice(v);
+        diffuse(v, self.torus.width, d, kind, scratch);
+        transport::fix_and_advect(v, prev, self.torus, d, kind, self.map, self.wind);
+    }
+}
+
+#[inline(always)]
+pub(crate) fn decay_demand_one(x: f64, keep: f64, leak: f64) -> f64 {
+    if leak > 0.0 {
+        let y = x * keep - leak;
+        // A comparison, not f64::max, so it compiles to one maxpd.
+        if y > 0.0 {
+            y
+        } else {
+            0.0
+        }
+    } else {
+        x * keep
+    }
 }
 
 #[inline(always)]
 fn decay_demand_body(v: &mut [f64], keep: f64, leak: f64) {
+    // The branch on leak taken once, outside the loop (with leak = 0 it folds away).
     if leak > 0.0 {
-        for x in v {
-            let y = *x * keep - leak;
-            // A comparison, not f64::max, so it compiles to one maxpd.
-            *x = if y > 0.0 { y } else { 0.0 };
-        }
+        v.iter_mut().for_each(|x| *x = decay_demand_one(*x, keep, leak));
     } else {
-        for x in v {
-            *x *= keep;
-        }
+        v.iter_mut().for_each(|x| *x = decay_demand_one(*x, keep, 0.0));
+    }
+}
+
+#[inline(always)]
+fn decay_demand_into_body(src: &[f64], dst: &mut [f64], keep: f64, leak: f64) {
+    if leak > 0.0 {
+        dst.iter_mut().zip(src).for_each(|(y, &x)| *y = decay_demand_one(x, keep, leak));
+    } else {
+        dst.iter_mut().zip(src).for_each(|(y, &x)| *y = decay_demand_one(x, keep, 0.0));
     }
 }
 
@@ -171,6 +264,13 @@ fn decay_demand_body(v: &mut [f64], keep: f64, leak: f64) {
 fn decay_hazard_body(v: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64) {
     for (x, &b) in v.iter_mut().zip(blocked) {
         *x = if b { hz_source } else { *x * keep };
+    }
+}
+
+#[inline(always)]
+fn decay_hazard_into_body(src: &[f64], dst: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64) {
+    for ((y, &x), &b) in dst.iter_mut().zip(src).zip(blocked) {
+        *y = if b { hz_source } else { x * keep };
     }
 }
 
@@ -202,10 +302,10 @@ fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &
     match kind {
         Diffusion::Moore8 => {
             row_sums(v, rows, w, true);
-            let (keep, share) = (1.0 - d - d / 8.0, d / 8.0);
+            let (keep, share) = moore8_weights(d);
             // Interior rows as one flat loop (rows of 33 would each end in a scalar
             // remainder); then the first and last rows, whose vertical neighbours wrap.
-            let combine = |c: f64, up: f64, mid: f64, down: f64| keep * c + share * (up + mid + down);
+            let combine = |c: f64, up: f64, mid: f64, down: f64| moore8_combine(keep, share, c, up, mid, down);
             let cur = &mut v[w..n - w];
             let (up, mid, down) = (&rows[..n - 2 * w], &rows[w..n - w], &rows[2 * w..]);
             for (((c, u), m), dn) in cur.iter_mut().zip(up).zip(mid).zip(down) {
@@ -224,12 +324,12 @@ fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &
             for y in 0..h {
                 let (up, down) = (((y + h - 1) % h) * w, ((y + 1) % h) * w);
                 for x in 0..w {
-                    rows[y * w + x] += v[up + x] + v[down + x];
+                    rows[y * w + x] = vonneumann4_sum(rows[y * w + x], v[up + x], v[down + x]);
                 }
             }
-            let (keep, share) = (1.0 - d, d / 4.0);
+            let (keep, share) = vonneumann4_weights(d);
             for (c, p) in v.iter_mut().zip(rows.iter()) {
-                *c = keep * *c + share * *p;
+                *c = vonneumann4_combine(keep, share, *c, *p);
             }
         }
     }
@@ -242,12 +342,52 @@ fn row_sums(v: &[f64], out: &mut [f64], width: usize, include_centre: bool) {
     let c = if include_centre { 1.0 } else { 0.0 };
     let n = v.len();
     for (((o, l), m), r) in out[1..n - 1].iter_mut().zip(&v[..n - 2]).zip(&v[1..n - 1]).zip(&v[2..]) {
-        *o = l + c * m + r;
+        *o = row3(*l, *m, *r, c);
     }
     for (src, dst) in v.chunks_exact(width).zip(out.chunks_exact_mut(width)) {
-        dst[0] = src[width - 1] + c * src[0] + src[1];
-        dst[width - 1] = src[width - 2] + c * src[width - 1] + src[0];
+        dst[0] = row3(src[width - 1], src[0], src[1], c);
+        dst[width - 1] = row3(src[width - 2], src[width - 1], src[0], c);
     }
+}
+
+// The stencils' arithmetic, one expression each, shared by the whole-field kernels and
+// the look-ahead's recomputation around sources (fields/ahead.rs) so the two agree bit
+// for bit. No FMA contraction: Rust does not fuse `a * b + c` unless asked.
+
+/// A horizontal neighbour sum: left + c * centre + right (c = 1: moore8, 0: vonneumann4).
+#[inline(always)]
+pub(crate) fn row3(l: f64, m: f64, r: f64, c: f64) -> f64 {
+    l + c * m + r
+}
+
+/// moore8's (keep, share): new = keep a + share (box3x3(a)), keep = 1 - d - d/8.
+#[inline(always)]
+pub(crate) fn moore8_weights(d: f64) -> (f64, f64) {
+    (1.0 - d - d / 8.0, d / 8.0)
+}
+
+/// moore8's new value from the centre and the row sums above (y - 1), at and below (y + 1).
+#[inline(always)]
+pub(crate) fn moore8_combine(keep: f64, share: f64, c: f64, up: f64, mid: f64, down: f64) -> f64 {
+    keep * c + share * (up + mid + down)
+}
+
+/// vonneumann4's sum of the four neighbours from the row sum (left + right) and the
+/// patches above (y - 1) and below (y + 1).
+#[inline(always)]
+pub(crate) fn vonneumann4_sum(row: f64, up: f64, down: f64) -> f64 {
+    row + (up + down)
+}
+
+/// vonneumann4's (keep, share) = (1 - d, d/4).
+#[inline(always)]
+pub(crate) fn vonneumann4_weights(d: f64) -> (f64, f64) {
+    (1.0 - d, d / 4.0)
+}
+
+#[inline(always)]
+pub(crate) fn vonneumann4_combine(keep: f64, share: f64, c: f64, sum: f64) -> f64 {
+    keep * c + share * sum
 }
 
 /// Sum and sum of squares of `v`, with independent partial sums so the loop vectorises

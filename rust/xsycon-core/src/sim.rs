@@ -89,7 +89,7 @@ impl Simulation {
         self.fleet.place(&self.cfg, &self.torus, obstructed, &mut self.rng)?;
         self.fleet.route_home(&self.torus, obstructed);
         self.update_urgency();
-        self.update_fields();
+        self.update_fields(false);
         Ok(())
     }
 
@@ -101,10 +101,14 @@ impl Simulation {
     }
 
     /// SPEC 4: decay and reseed, the sources (demands and placed beacons), transport.
-    fn update_fields(&mut self) {
+    /// `use_look_ahead`: from what the last tick's moves computed ahead, if anything
+    /// ([`Simulation::move_greedy_looking_ahead`]).
+    fn update_fields(&mut self, use_look_ahead: bool) {
+        let source_patches = if use_look_ahead { self.demands.source_patches() } else { Vec::new() };
         let (cfg, ticks, demands) = (&self.cfg, self.ticks, &mut self.demands);
         let sources = |de: &mut [f64]| demands.write_sources(cfg, ticks, de);
-        self.fields.update(cfg, &self.torus, ticks, self.map.as_ref(), &self.hazards.blocked, sources);
+        let (map, blocked) = (self.map.as_ref(), &self.hazards.blocked);
+        self.fields.update(cfg, &self.torus, ticks, map, blocked, &source_patches, sources, use_look_ahead);
     }
 
     /// SPEC 6.3: an arrival (if fewer than max_active_des are active), then a hazard
@@ -166,7 +170,7 @@ impl Simulation {
     /// world is what this tick's moves will see.
     pub fn begin_tick(&mut self) {
         self.update_urgency();
-        self.update_fields();
+        self.update_fields(false);
         self.update_environment();
     }
 
@@ -184,6 +188,39 @@ impl Simulation {
             let i = fleet.order[k] as usize;
             fleet.greedy_turn(i, &mut cx);
         }
+    }
+
+    /// [`Simulation::move_greedy`] in a large world, while a second thread computes what of
+    /// the next tick's field update does not depend on the moves (fields/ahead.rs): the
+    /// moves only read the fields, and nothing else writes them before that update.
+    fn move_greedy_looking_ahead(&mut self) {
+        self.metrics.clear_credit();
+        self.fleet.shuffle_order(&mut self.rng);
+        let (phi_de, phi_hz, look_ahead) = self.fields.look_ahead();
+        let (cfg, torus, map, hazards) = (&self.cfg, &*self.torus, self.map.as_ref(), &self.hazards.blocked);
+        let fleet = &mut self.fleet;
+        let mut cx = TurnContext {
+            torus,
+            ticks: self.ticks,
+            cfg,
+            rng: &mut self.rng,
+            phi_de,
+            phi_hz,
+            blocked: map.map_or(hazards, |m| &m.obstructed),
+            coverage: &mut self.metrics.coverage,
+            moves: &mut self.metrics.credit.moves,
+        };
+        let next_tick = self.ticks + 1;
+        rayon::join(
+            || {
+                for k in 0..fleet.order.len() {
+                    fleet.prefetch_turn(k, &cx);
+                    let i = fleet.order[k] as usize;
+                    fleet.greedy_turn(i, &mut cx);
+                }
+            },
+            || look_ahead.run(cfg, torus, next_tick, map, hazards),
+        );
     }
 
     /// Phase 4 with given actions (one per carrier, decided beforehand), carried out one
@@ -276,8 +313,15 @@ impl Simulation {
         if self.ended.is_some() {
             return;
         }
-        self.begin_tick();
-        self.move_greedy();
+        if crate::scale::is_large(self.torus.num_patches()) {
+            self.update_urgency();
+            self.update_fields(true);
+            self.update_environment();
+            self.move_greedy_looking_ahead();
+        } else {
+            self.begin_tick();
+            self.move_greedy();
+        }
         self.finish_tick();
     }
 

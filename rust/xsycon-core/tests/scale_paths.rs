@@ -1,6 +1,7 @@
-//! The large-world paths (prefetching turns, the two fields on two threads; src/scale.rs)
-//! give bit for bit the runs of the plain paths, on random small worlds with and without
-//! walls and wind, whatever the thread count.
+//! The large-world paths (prefetching turns, the two fields on two threads, the next
+//! tick's fields computed during the moves; src/scale.rs) give bit for bit the runs of the
+//! plain paths, on random small worlds with and without walls, wind, either stencil, the
+//! leak, the cap and beacons, whatever the thread count.
 
 use proptest::prelude::*;
 use xsycon_core::{scale, Config, Simulation};
@@ -19,31 +20,48 @@ fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
 }
 
 fn world() -> impl Strategy<Value = (toml::Table, u64)> {
-    (5u32..40, 5u32..40, 1u32..30, 0.0f64..0.3, 0.0f64..0.25, any::<bool>(), any::<u64>()).prop_map(
-        |(w, h, c, hazard, wind, walls, seed)| {
-            let mut t: toml::Table =
-                format!("world_width = {w}\nworld_height = {h}\nhazard = {hazard}\nmax_ticks = 300\np_new_de = 0.1\n")
-                    .parse()
-                    .unwrap();
-            t.insert("num_carriers".into(), toml::Value::Integer(c.min(w * h / 8).max(1) as i64));
-            t.insert("max_active_des".into(), toml::Value::Integer(((w * h) / 20).max(1) as i64));
-            if wind > 0.0 {
-                t.insert(
-                    "wind".into(),
-                    toml::Value::Table(format!("speed = {wind}\nturn_rate = 3.0").parse().unwrap()),
-                );
-            }
-            if walls {
-                t.insert("map".into(), toml::Value::Table("bounded = true".parse().unwrap()));
-                t.insert("service_radius".into(), toml::Value::Float(1.5));
-            }
-            (t, seed)
-        },
-    )
+    let shape = (5u32..40, 5u32..40, 1u32..30, 0.0f64..0.3, 0.0f64..0.25, any::<bool>(), any::<u64>());
+    // SPEC 4's other options: the other stencil, the leak, the cap, and the sources of the
+    // beacon rules (a demand's beacon firing at random, a placed beacon with a window).
+    let sources = (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>());
+    (shape, sources).prop_map(|((w, h, c, hazard, wind, walls, seed), (vonneumann, leak, cap, beacons))| {
+        let mut t: toml::Table =
+            format!("world_width = {w}\nworld_height = {h}\nhazard = {hazard}\nmax_ticks = 300\np_new_de = 0.1\n")
+                .parse()
+                .unwrap();
+        t.insert("num_carriers".into(), toml::Value::Integer(c.min(w * h / 8).max(1) as i64));
+        t.insert("max_active_des".into(), toml::Value::Integer(((w * h) / 20).max(1) as i64));
+        // Half the worlds without wind (and half of those without walls): phi_de's own
+        // look-ahead runs only with plain transport.
+        if wind > 0.125 {
+            t.insert("wind".into(), toml::Value::Table(format!("speed = {wind}\nturn_rate = 3.0").parse().unwrap()));
+        }
+        if walls {
+            t.insert("map".into(), toml::Value::Table("bounded = true".parse().unwrap()));
+            t.insert("service_radius".into(), toml::Value::Float(1.5));
+        }
+        if vonneumann {
+            t.insert("diffusion".into(), toml::Value::String("vonneumann4".into()));
+        }
+        if leak {
+            t.insert("leak_de".into(), toml::Value::Float(0.002));
+        }
+        if cap {
+            t.insert("de_cap".into(), toml::Value::Float(12.0));
+        }
+        if beacons {
+            let table = format!(
+                "period = 3\nfire_prob = 0.5\nplaced = [{{ x = 1, y = 2, strength = 4.0, start = 20, end = 150 }}, {{ x = {}, y = 0, strength = 1.5 }}]",
+                w as i32 / 2 - 1
+            );
+            t.insert("beacons".into(), toml::Value::Table(table.parse().unwrap()));
+        }
+        (t, seed)
+    })
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
 
     #[test]
     fn large_world_paths_are_bit_identical_to_the_plain_ones((table, seed) in world()) {

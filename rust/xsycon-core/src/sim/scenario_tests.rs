@@ -57,7 +57,7 @@ fn advection_moves_a_blob_by_speed_times_ticks() {
     let mut f = crate::fields::Fields::new(t.num_patches());
     f.de[t.index(0, 0)] = 1.0;
     for tick in 0..40 {
-        f.update(sim.config(), &t, tick, None, &vec![false; t.num_patches()], |_| {});
+        f.update(sim.config(), &t, tick, None, &vec![false; t.num_patches()], &[], |_| {}, false);
     }
     let mass: f64 = f.de.iter().sum();
     let centre: f64 = (0..t.num_patches()).map(|p| t.coords(p).0 as f64 * f.de[p]).sum::<f64>() / mass;
@@ -102,7 +102,7 @@ fn nothing_crosses_a_wall() {
         let start = t.index(t.min_pxcor + 2, 0); // text column 2: the room of columns 1-4
         f.de[start] = 10.0;
         for tick in 0..300 {
-            f.update(sim.config(), &t, tick, Some(&map), &vec![false; t.num_patches()], |_| {});
+            f.update(sim.config(), &t, tick, Some(&map), &vec![false; t.num_patches()], &[], |_| {}, false);
         }
         let room = |p: usize| (1..=4).contains(&((p % t.width) as i32));
         let inside: f64 = (0..t.num_patches()).filter(|&p| room(p)).map(|p| f.de[p]).sum();

@@ -87,18 +87,18 @@ fn demand_source_is_reseeded_then_capped() {
     sim.cfg.leak_de = 0.0;
     let k = add_demand(&mut sim, 3, 4, 60);
     sim.demands.active[k].urgency = 2.0;
-    sim.update_fields();
+    sim.update_fields(false);
     let p = sim.torus.index(3, 4);
     assert!(close(sim.fields.de[p], 1.0 + 0.3 * 2.0), "s0 + alpha u");
     sim.demands.active[k].beacon = true;
-    sim.update_fields();
+    sim.update_fields(false);
     assert!(close(sim.fields.de[p], 2.0 * 1.6 + 4.0), "plus beacon_bonus");
     for _ in 0..10 {
-        sim.update_fields();
+        sim.update_fields(false);
     }
     assert_eq!(sim.fields.de[p], 25.0, "capped at de_cap");
     sim.cfg.de_cap = 0.0;
-    sim.update_fields();
+    sim.update_fields(false);
     assert!(sim.fields.de[p] > 25.0, "de_cap = 0 means no cap");
 }
 
@@ -110,7 +110,7 @@ fn hazard_field_is_reseeded_on_blocked_patches_and_decays_elsewhere() {
     set_blocked(&mut sim, 0, 0);
     let (b, f) = (sim.torus.index(0, 0), sim.torus.index(5, 5));
     sim.fields.hz[f] = 2.0;
-    sim.update_fields();
+    sim.update_fields(false);
     assert_eq!(sim.fields.hz[b], 12.0);
     assert!(close(sim.fields.hz[f], 2.0 * 0.99));
 }
@@ -138,7 +138,7 @@ fn field_update_conserves_mass_without_decay() {
             .sum();
         assert!(sim.demands.active.iter().any(|d| d.beacon), "a beaconed demand is part of the balance");
         sim.update_urgency();
-        sim.update_fields();
+        sim.update_fields(false);
         let after: f64 = sim.fields.de.iter().sum();
         assert!((after - before - added).abs() < 1e-9 * after, "{diffusion}: {before} + {added} != {after}");
     }
@@ -595,7 +595,7 @@ fn field_var_is_the_sample_variance_of_phi_de() {
     let mut sim = quiet(1);
     add_demand(&mut sim, 0, 0, 60);
     sim.update_urgency();
-    sim.update_fields();
+    sim.update_fields(false);
     let n = sim.fields.de.len() as f64;
     let mean = sim.fields.de.iter().sum::<f64>() / n;
     let var = sim.fields.de.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);

@@ -1,0 +1,150 @@
+//! The next tick's field update, computed while this tick's carriers move (large worlds,
+//! src/scale.rs).
+//!
+//! From the end of a tick's environment phase (SPEC 6.3) to the next tick's field update,
+//! nothing writes phi_hz or the blocked layer: the moves, the service and the statistics
+//! only read them. The next update changes phi_de from its sources only, which it writes
+//! after the decay and before the diffusion. So while one thread moves the carriers, a
+//! second computes from the same, unchanging fields:
+//!
+//! * this tick's sums of phi_de for the statistics (SPEC 9);
+//! * the next tick's phi_hz, in full;
+//! * the next tick's phi_de without its sources, decayed and diffused (plain transport
+//!   only: with walls or wind phi_de is updated as before, in the next tick).
+//!
+//! The next tick's update swaps those in; for phi_de it decays the patches within two of a
+//! source in the old field, writes the sources there, and recomputes the diffusion on the
+//! patches within one of a source. Each value comes from the same expressions as the
+//! whole-field kernels (fields.rs) on the same inputs, so both fields are bit for bit those
+//! of the plain update (tests/scale_paths.rs moves the large-world threshold to check it).
+
+use super::{
+    decay_demand_into, decay_demand_one, decay_hazard_into, diffuse, moore8_combine, moore8_weights, row3,
+    sum_and_sumsq, vonneumann4_combine, vonneumann4_sum, vonneumann4_weights, DiffusionScratch, Medium,
+};
+use crate::config::{Config, Diffusion};
+use crate::map::Map;
+use crate::torus::Torus;
+
+/// The buffers of the next tick's update and the tick they are for.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Ahead {
+    /// The tick whose update `hz` (and, if `has_de`, `de`) hold.
+    tick: Option<u32>,
+    has_de: bool,
+    /// The next phi_hz, in full.
+    pub(super) hz: Vec<f64>,
+    /// The next phi_de without its sources.
+    pub(super) de: Vec<f64>,
+    /// The patches within one (`near`) and two (`far`) of a source, reused.
+    near: Vec<u32>,
+    far: Vec<u32>,
+}
+
+/// Which fields were computed ahead for a tick.
+pub(super) struct Computed {
+    pub hz: bool,
+    pub de: bool,
+}
+
+impl Ahead {
+    /// What was computed for tick `ticks`; forgotten either way (it is used at most once).
+    pub(super) fn take(&mut self, ticks: u32) -> Computed {
+        let ready = self.tick.take() == Some(ticks);
+        Computed { hz: ready, de: ready && self.has_de }
+    }
+
+    /// phi_de's update from `before` (the field before it, which this overwrites near the
+    /// sources) and the sourceless update computed ahead (`self.de`, which becomes the
+    /// update): `write_sources` writes only on `source_patches`.
+    pub(super) fn add_sources(
+        &mut self,
+        before: &mut [f64],
+        width: usize,
+        cfg: &Config,
+        source_patches: &[u32],
+        write_sources: impl FnOnce(&mut [f64]),
+    ) {
+        let (w, h) = (width, before.len() / width);
+        around(source_patches, w, h, &mut self.near);
+        around(&self.near, w, h, &mut self.far);
+        let (keep, leak) = (1.0 - cfg.decay_de, cfg.leak_de);
+        for &q in &self.far {
+            before[q as usize] = decay_demand_one(before[q as usize], keep, leak);
+        }
+        write_sources(before);
+        for &q in &self.near {
+            self.de[q as usize] = diffused_at(before, q as usize, w, h, cfg.diff_de, cfg.diffusion);
+        }
+    }
+}
+
+/// The patches of the 3 x 3 blocks around `patches` (row-major, `w` x `h`, wrapped), sorted
+/// and without repeats, into `out`.
+fn around(patches: &[u32], w: usize, h: usize, out: &mut Vec<u32>) {
+    out.clear();
+    for &p in patches {
+        let (x, y) = (p as usize % w, p as usize / w);
+        for dy in [h - 1, 0, 1] {
+            for dx in [w - 1, 0, 1] {
+                out.push((((y + dy) % h) * w + (x + dx) % w) as u32);
+            }
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+}
+
+/// Patch `q`'s value after diffusing `v` with share `d`: the whole-field kernel's arithmetic
+/// (fields.rs `diffuse_body` and `row_sums`) at one patch. "Up" is row y - 1, as there.
+fn diffused_at(v: &[f64], q: usize, w: usize, h: usize, d: f64, kind: Diffusion) -> f64 {
+    let (x, y) = (q % w, q / w);
+    let (left, right) = ((x + w - 1) % w, (x + 1) % w);
+    let (up, down) = ((y + h - 1) % h, (y + 1) % h);
+    let at = |x: usize, y: usize| v[y * w + x];
+    match kind {
+        Diffusion::Moore8 => {
+            let row = |y: usize| row3(at(left, y), at(x, y), at(right, y), 1.0);
+            let (keep, share) = moore8_weights(d);
+            moore8_combine(keep, share, at(x, y), row(up), row(y), row(down))
+        }
+        Diffusion::Vonneumann4 => {
+            let row = row3(at(left, y), at(x, y), at(right, y), 0.0);
+            let (keep, share) = vonneumann4_weights(d);
+            vonneumann4_combine(keep, share, at(x, y), vonneumann4_sum(row, at(x, up), at(x, down)))
+        }
+    }
+}
+
+/// The fields this tick's moves read, and the buffers the next tick's update is computed
+/// into at the same time (from [`super::Fields::look_ahead`]).
+pub(crate) struct LookAhead<'a> {
+    pub(super) de: &'a [f64],
+    pub(super) hz: &'a [f64],
+    pub(super) ahead: &'a mut Ahead,
+    pub(super) scratch_de: &'a mut DiffusionScratch,
+    pub(super) scratch_hz: &'a mut DiffusionScratch,
+    pub(super) prev_hz: &'a mut Vec<f64>,
+    pub(super) de_sums: &'a mut (f64, f64),
+}
+
+impl LookAhead<'_> {
+    /// Compute this tick's phi_de sums and, for tick `next_tick`, phi_hz's update (with the
+    /// blocked patches `hazard_sources`, which do not change before it) and phi_de's update
+    /// without its sources.
+    pub(crate) fn run(self, cfg: &Config, torus: &Torus, next_tick: u32, map: Option<&Map>, hazard_sources: &[bool]) {
+        *self.de_sums = sum_and_sumsq(self.de);
+        let medium = Medium::at(cfg, torus, map, next_tick);
+        let (a, n) = (self.ahead, self.de.len());
+        a.hz.resize(n, 0.0);
+        decay_hazard_into(self.hz, &mut a.hz, 1.0 - cfg.decay_hz, hazard_sources, cfg.hz_source);
+        medium.transport(&mut a.hz, cfg.diff_hz, self.scratch_hz, self.prev_hz);
+        a.has_de = medium.is_plain();
+        if a.has_de {
+            a.de.resize(n, 0.0);
+            decay_demand_into(self.de, &mut a.de, 1.0 - cfg.decay_de, cfg.leak_de);
+            diffuse(&mut a.de, torus.width, cfg.diff_de, cfg.diffusion, self.scratch_de);
+        }
+        a.tick = Some(next_tick);
+    }
+}
