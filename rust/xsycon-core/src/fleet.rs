@@ -359,8 +359,45 @@ impl Fleet {
         }
     }
 
+    /// Whether a carrier other than `exclude` is within `radius` of (x, y) (distance <=).
     fn any_carrier_within(&self, torus: &Torus, x: f64, y: f64, radius: f64, exclude: u32) -> bool {
-        self.visit_within(torus, x, y, radius, |j| j != exclude)
+        let r2 = radius * radius;
+        let close = |j: u32| {
+            let c = &self.carriers[j as usize];
+            j != exclude && torus.distance_sq(x, y, c.x, c.y) <= r2
+        };
+        let on_patch = |p: u32| {
+            let mut j = self.patch_head[p as usize];
+            while j != NONE {
+                if close(j) {
+                    return true;
+                }
+                j = self.next_on_patch[j as usize];
+            }
+            false
+        };
+        match torus.patch_box(x, y, radius) {
+            // The separation check: "any" does not depend on the order of the visits, so
+            // the point's own patch, where a close carrier most likely is, comes first.
+            Some((lo_x, hi_x, lo_y, hi_y))
+                if hi_x - lo_x <= 2 && hi_y - lo_y <= 2 && torus.width >= 3 && torus.height >= 3 =>
+            {
+                let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
+                let block = &torus.block9[torus.index(px, py)];
+                if on_patch(block[4]) {
+                    return true;
+                }
+                for dy in (lo_y - py)..=(hi_y - py) {
+                    for dx in (lo_x - px)..=(hi_x - px) {
+                        if (dx, dy) != (0, 0) && on_patch(block[((dy + 1) * 3 + dx + 1) as usize]) {
+                            return true;
+                        }
+                    }
+                }
+                false
+            }
+            _ => self.visit_within(torus, x, y, radius, |j| j != exclude),
+        }
     }
 
     /// Whether another carrier is within `radius` of carrier `i` (distance <=).

@@ -1,5 +1,6 @@
 //! Property tests: random config tables either fail validation with a named error or
-//! give a world that sets up and runs; random actions either step or are refused.
+//! give a world that sets up and runs; random actions either step or are refused; the
+//! spatial index's separation check agrees with a scan of every carrier.
 //! Never a panic. 64 cases per property here; PROPTEST_CASES=5000 for a thorough run.
 
 use proptest::prelude::*;
@@ -71,6 +72,34 @@ proptest! {
         if let Ok(mut sim) = xsycon_core::Simulation::new(cfg, seed, true) {
             let s = sim.run();
             prop_assert!(s.metric_values().iter().all(|v| v.is_finite()), "{s:?}");
+        }
+    }
+
+    #[test]
+    fn the_separation_check_matches_a_scan_of_every_carrier(
+        (w, h) in (3u32..24, 3u32..24),
+        carriers in 2u32..60,
+        radius in 0.05f64..2.6,
+        ticks in 0u32..40,
+        seed in any::<u64>(),
+    ) {
+        // The spatial index (its 3 x 3 fast path visits the own patch first; larger radii
+        // take the general box or the whole world) against the definition.
+        let t: toml::Table = format!(
+            "world_width = {w}\nworld_height = {h}\nnum_carriers = {}\nseparation_radius = {radius}\nhazard = 0.05",
+            carriers.min(w * h / 3).max(1)
+        )
+        .parse()
+        .unwrap();
+        let Ok(cfg) = Config::from_table(t) else { return Ok(()) };
+        let Ok(mut sim) = xsycon_core::Simulation::new(cfg, seed, false) else { return Ok(()) };
+        for _ in 0..ticks {
+            sim.step();
+        }
+        let (torus, cs) = (sim.torus(), sim.carriers());
+        for (i, c) in cs.iter().enumerate() {
+            let scan = cs.iter().enumerate().any(|(j, d)| j != i && torus.distance_sq(c.x, c.y, d.x, d.y) <= radius * radius);
+            prop_assert_eq!(sim.crowded(i), scan, "carrier {} of {}, radius {}", i, cs.len(), radius);
         }
     }
 
