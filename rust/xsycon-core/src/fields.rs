@@ -158,6 +158,13 @@ impl Fields {
         }
     }
 
+    /// See [`crate::pages`].
+    pub(crate) fn advise_huge_pages(&self) {
+        for v in [&self.de, &self.hz] {
+            crate::pages::advise_huge(v);
+        }
+    }
+
     /// Split the fields into what this tick's moves read (phi_de, phi_hz) and the work of
     /// computing the next tick's update from them at the same time ([`LookAhead::run`]).
     pub(crate) fn look_ahead(&mut self) -> (&[f64], &[f64], LookAhead<'_>) {
@@ -283,7 +290,9 @@ pub struct DiffusionScratch {
 
 impl DiffusionScratch {
     pub fn new(n: usize) -> Self {
-        DiffusionScratch { rows: vec![0.0; n] }
+        let rows = vec![0.0; n];
+        crate::pages::advise_huge(&rows);
+        DiffusionScratch { rows }
     }
 }
 

@@ -279,6 +279,17 @@ impl Fleet {
         Ok(())
     }
 
+    /// See [`crate::pages`].
+    pub(crate) fn advise_huge_pages(&self) {
+        use crate::pages::advise_huge;
+        advise_huge(&self.carriers);
+        advise_huge(&self.patch_head);
+        advise_huge(&self.patch_count);
+        advise_huge(&self.next_on_patch);
+        advise_huge(&self.carrier_patch);
+        advise_huge(&self.order);
+    }
+
     // ---- spatial index -------------------------------------------------------
 
     pub(crate) fn link(&mut self, carrier: usize, patch: usize) {

@@ -15,6 +15,7 @@ pub mod hazards;
 pub mod map;
 pub mod memory;
 pub mod metrics;
+mod pages;
 pub mod reference;
 pub mod rng;
 pub mod runner;

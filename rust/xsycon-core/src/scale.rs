@@ -1,7 +1,8 @@
 //! When the large-world paths switch on (docs/benchmarks.md, "Scale"): from this many
 //! patches, a tick prefetches what the coming carrier turns read, updates phi_de and phi_hz
 //! on two threads, and (in [`crate::Simulation::step`]) computes the next tick's fields
-//! during the moves (fields/ahead.rs). All give bit for bit the results of the plain paths
+//! during the moves (fields/ahead.rs); a large world's arrays get huge pages (pages.rs).
+//! All give bit for bit the results of the plain paths
 //! (a prefetch is only a hint; each field's arithmetic is unchanged), which the tests check
 //! by moving the threshold; below it the arrays fit in the caches and the plain paths are
 //! faster.

@@ -73,7 +73,27 @@ impl Simulation {
             cfg,
         };
         sim.setup()?;
+        if crate::scale::is_large(n) {
+            sim.advise_huge_pages();
+        }
         Ok(sim)
+    }
+
+    /// Back a large world's arrays with huge pages (src/pages.rs): the carriers' turns
+    /// read them at random places.
+    fn advise_huge_pages(&self) {
+        use crate::pages::advise_huge;
+        self.fields.advise_huge_pages();
+        self.fleet.advise_huge_pages();
+        advise_huge(&self.hazards.blocked);
+        advise_huge(&self.demands.has_demand);
+        advise_huge(&self.metrics.coverage.bin_of_patch);
+        advise_huge(&self.torus.neighbours4);
+        advise_huge(&self.torus.block9);
+        if let Some(m) = &self.map {
+            advise_huge(&m.obstructed);
+            advise_huge(&m.walls);
+        }
     }
 
     /// SPEC 3.2-3.5.
