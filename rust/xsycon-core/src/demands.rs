@@ -80,15 +80,15 @@ impl Demands {
         }
     }
 
-    /// SPEC 4.4: each active demand's source at its patch (capped), then the placed
-    /// beacons active at `ticks`. With `[beacons]`, a demand's beacon bonus is written
-    /// only on ticks that are multiples of `period`, and then with chance `fire_prob`.
     /// Every patch [`Demands::write_sources`] may write on: the active demands' and the
     /// placed beacons'.
     pub(crate) fn source_patches(&self) -> Vec<u32> {
         self.active.iter().map(|d| d.patch).chain(self.placed.iter().map(|b| b.patch)).collect()
     }
 
+    /// SPEC 4.4: each active demand's source at its patch (capped), then the placed
+    /// beacons active at `ticks`. With `[beacons]`, a demand's beacon bonus is written
+    /// only on ticks that are multiples of `period`, and then with chance `fire_prob`.
     pub(crate) fn write_sources(&mut self, cfg: &Config, ticks: u32, phi_de: &mut [f64]) {
         let rate = cfg.beacons.as_ref().map(|b| (b.period, b.fire_prob));
         for d in &self.active {

@@ -108,8 +108,8 @@ impl Fields {
     /// so the result is bit for bit the same whatever the thread count.
     ///
     /// `use_look_ahead`: take what [`Fields::look_ahead`] computed for this tick during the
-    /// last tick's moves, if anything (then phi_de's sums are left to this tick's
-    /// look-ahead). Without it, whatever was computed ahead is dropped.
+    /// last tick's moves, if anything, and leave phi_de's sums to this tick's look-ahead.
+    /// Without it, whatever was computed ahead is dropped.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn update(
         &mut self,
@@ -130,8 +130,8 @@ impl Fields {
                 self.ahead.add_sources(&mut self.de, torus.width, cfg, source_patches, write_sources);
                 std::mem::swap(&mut self.de, &mut self.ahead.de);
             } else {
-                let (de, scratch, prev) = (&mut self.de, &mut self.scratch, &mut self.prev);
-                self.de_sums = update_demand(de, &medium, scratch, prev, write_sources);
+                // Its sums too are left to this tick's look-ahead.
+                update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources);
             }
             return;
         }
@@ -146,14 +146,18 @@ impl Fields {
             let (de, hz) = (&mut self.de, &mut self.hz);
             let (s_de, s_hz) = (&mut self.scratch, &mut self.scratch_hz);
             let (p_de, p_hz) = (&mut self.prev, &mut self.prev_hz);
-            let (sums, ()) =
-                rayon::join(|| update_demand(de, &medium, s_de, p_de, write_sources), || hazard(hz, s_hz, p_hz));
+            let demand = || {
+                update_demand(de, &medium, s_de, p_de, write_sources);
+                sum_and_sumsq(de)
+            };
+            let (sums, ()) = rayon::join(demand, || hazard(hz, s_hz, p_hz));
             self.de_sums = sums;
         } else {
             // The same steps one field after the other (SPEC 4 lists phi_hz's decay before
             // phi_de's sources, but neither reads the other field, so no value changes).
-            let (de, scratch, prev) = (&mut self.de, &mut self.scratch, &mut self.prev);
-            self.de_sums = update_demand(de, &medium, scratch, prev, write_sources);
+            update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources);
+            // phi_de does not change again before this tick's statistics are sampled.
+            self.de_sums = sum_and_sumsq(&self.de);
             hazard(&mut self.hz, &mut self.scratch, &mut self.prev);
         }
     }
@@ -166,12 +170,21 @@ impl Fields {
     }
 
     /// Split the fields into what this tick's moves read (phi_de, phi_hz) and the work of
-    /// computing the next tick's update from them at the same time ([`LookAhead::run`]).
-    pub(crate) fn look_ahead(&mut self) -> (&[f64], &[f64], LookAhead<'_>) {
-        if self.scratch_hz.rows.len() != self.hz.len() {
-            self.scratch_hz = DiffusionScratch::new(self.hz.len());
-        }
+    /// computing the next tick's update from them at the same time ([`LookAhead::run`],
+    /// with the world, its walls and the blocked patches `hazard_sources`). Cheap: only
+    /// `run` does any work.
+    pub(crate) fn look_ahead<'a>(
+        &'a mut self,
+        cfg: &'a Config,
+        torus: &'a Torus,
+        map: Option<&'a Map>,
+        hazard_sources: &'a [bool],
+    ) -> (&'a [f64], &'a [f64], LookAhead<'a>) {
         let work = LookAhead {
+            cfg,
+            torus,
+            map,
+            hazard_sources,
             de: &self.de,
             hz: &self.hz,
             ahead: &mut self.ahead,
@@ -184,20 +197,18 @@ impl Fields {
     }
 }
 
-/// phi_de's update (SPEC 4.1, 4.2, 4.4, 4.5) and its sum and sum of squares after it (phi_de
-/// does not change again before this tick's statistics are sampled).
+/// phi_de's update (SPEC 4.1, 4.2, 4.4, 4.5).
 fn update_demand(
     de: &mut [f64],
     medium: &Medium<'_>,
     scratch: &mut DiffusionScratch,
     prev: &mut Vec<f64>,
     write_sources: impl FnOnce(&mut [f64]),
-) -> (f64, f64) {
+) {
     let cfg = medium.cfg;
     decay_demand(de, 1.0 - cfg.decay_de, cfg.leak_de);
     write_sources(de);
     medium.transport(de, cfg.diff_de, scratch, prev);
-    sum_and_sumsq(de)
 }
 
 /// What a field's transport at one tick depends on besides the field: the stencil, the

@@ -338,6 +338,18 @@ impl Fleet {
         self.advance_if_free(i, cx);
     }
 
+    /// Every carrier's greedy turn in this tick's order (SPEC 6.4, 7); in a large world
+    /// (`prefetch`) each turn first prefetches what the coming turns will read.
+    pub(crate) fn greedy_turns(&mut self, cx: &mut TurnContext<'_>, prefetch: bool) {
+        for k in 0..self.order.len() {
+            if prefetch {
+                self.prefetch_turn(k, cx);
+            }
+            let i = self.order[k] as usize;
+            self.greedy_turn(i, cx);
+        }
+    }
+
     /// The greedy X-SYCON controller's turn for carrier `i` (SPEC 7).
     pub(crate) fn greedy_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) {
         if !self.begin_turn(i, cx) {

@@ -10,7 +10,7 @@
 use crate::config::{Config, RunEnd};
 use crate::demands::Demands;
 use crate::error::{Error, Result};
-use crate::fields::Fields;
+use crate::fields::{Fields, LookAhead};
 use crate::fleet::{Fleet, TurnContext};
 use crate::hazards::Hazards;
 use crate::map::Map;
@@ -158,20 +158,27 @@ impl Simulation {
 
     /// What a carrier's turn needs besides the fleet, borrowed from the other components.
     fn turn_context(&mut self) -> (&mut Fleet, TurnContext<'_>) {
-        (
-            &mut self.fleet,
-            TurnContext {
-                torus: &self.torus,
-                ticks: self.ticks,
-                cfg: &self.cfg,
-                rng: &mut self.rng,
-                phi_de: &self.fields.de,
-                phi_hz: &self.fields.hz,
-                blocked: self.map.as_ref().map_or(&self.hazards.blocked, |m| &m.obstructed),
-                coverage: &mut self.metrics.coverage,
-                moves: &mut self.metrics.credit.moves,
-            },
-        )
+        let (fleet, cx, _) = self.turn_parts();
+        (fleet, cx)
+    }
+
+    /// [`Simulation::turn_context`], and the work of computing the next tick's fields
+    /// while the turns read them (fields/ahead.rs).
+    fn turn_parts(&mut self) -> (&mut Fleet, TurnContext<'_>, LookAhead<'_>) {
+        let (map, hazards) = (self.map.as_ref(), &self.hazards.blocked);
+        let (phi_de, phi_hz, look_ahead) = self.fields.look_ahead(&self.cfg, &self.torus, map, hazards);
+        let cx = TurnContext {
+            torus: &self.torus,
+            ticks: self.ticks,
+            cfg: &self.cfg,
+            rng: &mut self.rng,
+            phi_de,
+            phi_hz,
+            blocked: map.map_or(hazards, |m| &m.obstructed),
+            coverage: &mut self.metrics.coverage,
+            moves: &mut self.metrics.credit.moves,
+        };
+        (&mut self.fleet, cx, look_ahead)
     }
 
     /// SPEC 8.
@@ -189,8 +196,14 @@ impl Simulation {
     /// Phases 1-3 of a tick: urgency, field and environment updates. After this the
     /// world is what this tick's moves will see.
     pub fn begin_tick(&mut self) {
+        self.begin_tick_with(false);
+    }
+
+    /// [`Simulation::begin_tick`], with the field update from what the last tick's moves
+    /// computed ahead if `use_look_ahead` ([`Simulation::step`] in a large world).
+    fn begin_tick_with(&mut self, use_look_ahead: bool) {
         self.update_urgency();
-        self.update_fields(false);
+        self.update_fields(use_look_ahead);
         self.update_environment();
     }
 
@@ -201,13 +214,7 @@ impl Simulation {
         self.fleet.shuffle_order(&mut self.rng);
         let large = crate::scale::is_large(self.torus.num_patches());
         let (fleet, mut cx) = self.turn_context();
-        for k in 0..fleet.order.len() {
-            if large {
-                fleet.prefetch_turn(k, &cx);
-            }
-            let i = fleet.order[k] as usize;
-            fleet.greedy_turn(i, &mut cx);
-        }
+        fleet.greedy_turns(&mut cx, large);
     }
 
     /// [`Simulation::move_greedy`] in a large world, while a second thread computes what of
@@ -216,31 +223,9 @@ impl Simulation {
     fn move_greedy_looking_ahead(&mut self) {
         self.metrics.clear_credit();
         self.fleet.shuffle_order(&mut self.rng);
-        let (phi_de, phi_hz, look_ahead) = self.fields.look_ahead();
-        let (cfg, torus, map, hazards) = (&self.cfg, &*self.torus, self.map.as_ref(), &self.hazards.blocked);
-        let fleet = &mut self.fleet;
-        let mut cx = TurnContext {
-            torus,
-            ticks: self.ticks,
-            cfg,
-            rng: &mut self.rng,
-            phi_de,
-            phi_hz,
-            blocked: map.map_or(hazards, |m| &m.obstructed),
-            coverage: &mut self.metrics.coverage,
-            moves: &mut self.metrics.credit.moves,
-        };
         let next_tick = self.ticks + 1;
-        rayon::join(
-            || {
-                for k in 0..fleet.order.len() {
-                    fleet.prefetch_turn(k, &cx);
-                    let i = fleet.order[k] as usize;
-                    fleet.greedy_turn(i, &mut cx);
-                }
-            },
-            || look_ahead.run(cfg, torus, next_tick, map, hazards),
-        );
+        let (fleet, mut cx, look_ahead) = self.turn_parts();
+        rayon::join(|| fleet.greedy_turns(&mut cx, true), || look_ahead.run(next_tick));
     }
 
     /// Phase 4 with given actions (one per carrier, decided beforehand), carried out one
@@ -333,13 +318,11 @@ impl Simulation {
         if self.ended.is_some() {
             return;
         }
-        if crate::scale::is_large(self.torus.num_patches()) {
-            self.update_urgency();
-            self.update_fields(true);
-            self.update_environment();
+        let large = crate::scale::is_large(self.torus.num_patches());
+        self.begin_tick_with(large);
+        if large {
             self.move_greedy_looking_ahead();
         } else {
-            self.begin_tick();
             self.move_greedy();
         }
         self.finish_tick();

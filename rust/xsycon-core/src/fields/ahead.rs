@@ -119,6 +119,11 @@ fn diffused_at(v: &[f64], q: usize, w: usize, h: usize, d: f64, kind: Diffusion)
 /// The fields this tick's moves read, and the buffers the next tick's update is computed
 /// into at the same time (from [`super::Fields::look_ahead`]).
 pub(crate) struct LookAhead<'a> {
+    pub(super) cfg: &'a Config,
+    pub(super) torus: &'a Torus,
+    pub(super) map: Option<&'a Map>,
+    /// The blocked patches, which do not change before the next tick's update.
+    pub(super) hazard_sources: &'a [bool],
     pub(super) de: &'a [f64],
     pub(super) hz: &'a [f64],
     pub(super) ahead: &'a mut Ahead,
@@ -129,18 +134,21 @@ pub(crate) struct LookAhead<'a> {
 }
 
 impl LookAhead<'_> {
-    /// Compute this tick's phi_de sums and, for tick `next_tick`, phi_hz's update (with the
-    /// blocked patches `hazard_sources`, which do not change before it) and phi_de's update
-    /// without its sources.
-    pub(crate) fn run(self, cfg: &Config, torus: &Torus, next_tick: u32, map: Option<&Map>, hazard_sources: &[bool]) {
+    /// Compute this tick's phi_de sums and, for tick `next_tick`, phi_hz's update and
+    /// phi_de's update without its sources.
+    pub(crate) fn run(self, next_tick: u32) {
+        let cfg = self.cfg;
         *self.de_sums = sum_and_sumsq(self.de);
-        let medium = Medium::at(cfg, torus, map, next_tick);
+        let medium = Medium::at(cfg, self.torus, self.map, next_tick);
         let (a, n) = (self.ahead, self.de.len());
+        if self.scratch_hz.rows.len() != n {
+            *self.scratch_hz = DiffusionScratch::new(n);
+        }
         if a.hz.len() != n {
             a.hz.resize(n, 0.0);
             crate::pages::advise_huge(&a.hz);
         }
-        decay_hazard_into(self.hz, &mut a.hz, 1.0 - cfg.decay_hz, hazard_sources, cfg.hz_source);
+        decay_hazard_into(self.hz, &mut a.hz, 1.0 - cfg.decay_hz, self.hazard_sources, cfg.hz_source);
         medium.transport(&mut a.hz, cfg.diff_hz, self.scratch_hz, self.prev_hz);
         a.has_de = medium.is_plain();
         if a.has_de {
@@ -149,7 +157,7 @@ impl LookAhead<'_> {
                 crate::pages::advise_huge(&a.de);
             }
             decay_demand_into(self.de, &mut a.de, 1.0 - cfg.decay_de, cfg.leak_de);
-            diffuse(&mut a.de, torus.width, cfg.diff_de, cfg.diffusion, self.scratch_de);
+            diffuse(&mut a.de, self.torus.width, cfg.diff_de, cfg.diffusion, self.scratch_de);
         }
         a.tick = Some(next_tick);
     }
