@@ -14,33 +14,45 @@ with greedy actions on the study's 10 seeded episodes, as every study arm is eva
 
 from __future__ import annotations
 
-import argparse
-import csv
-import math
-from pathlib import Path
+import signal
+import sys
 
-import matplotlib
+
+def _interrupted(*_: object) -> None:
+    sys.exit("interrupted; nothing written")
+
+
+# Before the slow imports, so that Ctrl-C at any point is one line, not a traceback.
+signal.signal(signal.SIGINT, _interrupted)
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import math  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+def read_rows(path: Path, columns: tuple[str, ...]) -> list[dict[str, float]]:
+    """The named columns of a CSV as floats; a one-line error naming the file otherwise."""
+    try:
+        with path.open() as f:
+            return [{c: float(row[c]) for c in columns} for row in csv.DictReader(f)]
+    except (KeyError, ValueError, TypeError) as e:
+        raise SystemExit(f"{path}: expected numeric columns {', '.join(columns)} ({e})") from None
+
+
 def read_curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    steps, latency = [], []
-    with path.open() as f:
-        for row in csv.DictReader(f):
-            value = float(row["mean_latency"])
-            if math.isfinite(value):
-                steps.append(int(row["agent_steps"]))
-                latency.append(value)
-    return np.array(steps), np.array(latency)
+    rows = [r for r in read_rows(path, ("agent_steps", "mean_latency")) if math.isfinite(r["mean_latency"])]
+    return np.array([r["agent_steps"] for r in rows]), np.array([r["mean_latency"] for r in rows])
 
 
 def read_eval(path: Path) -> float:
-    with path.open() as f:
-        rows = list(csv.DictReader(f))
-    return float(np.mean([float(r["mean_latency"]) for r in rows]))
+    return float(np.mean([r["mean_latency"] for r in read_rows(path, ("mean_latency",))]))
 
 
 def main() -> None:
@@ -49,13 +61,16 @@ def main() -> None:
     p.add_argument("--references", type=Path, help="the study's references.csv (greedy, oracle)")
     p.add_argument("--out", type=Path, default=Path("rllib_learning_curves.png"))
     args = p.parse_args()
+    if args.references and not args.references.is_file():
+        raise SystemExit(f"--references {args.references}: no such file; expected the study's references.csv")
     seeds = sorted(d for d in args.runs.glob("seed*") if (d / "progress.csv").is_file())
     if not seeds:
-        raise SystemExit(
-            f"{args.runs}: no seed*/progress.csv; expected the runs of xsycon train --seed K --out .../seedK"
-        )
+        raise SystemExit(f"{args.runs}: no seed*/progress.csv; expected xsycon train's runs (--seed K --out .../seedK)")
     # The curves on a common grid of agent-steps (each seed logs at its own iterations).
     curves = [read_curve(d / "progress.csv") for d in seeds]
+    empty = [d.name for d, (steps, _) in zip(seeds, curves) if len(steps) == 0]
+    if empty:
+        raise SystemExit(f"{', '.join(empty)}: no finished episode in progress.csv yet; train longer")
     grid = np.linspace(max(c[0][0] for c in curves), min(c[0][-1] for c in curves), 200)
     values = np.array([np.interp(grid, s, v) for s, v in curves])
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
@@ -76,10 +91,11 @@ def main() -> None:
             color="C3",
             label="final model, evaluated (greedy actions, the study's 10 episodes)",
         )
-    if args.references and args.references.is_file():
+    if args.references:
         with args.references.open() as f:
-            for k, row in enumerate(csv.DictReader(f)):
-                ax.axhline(float(row["mean_latency"]), ls="--", color=f"C{k + 1}", label=row["policy"])
+            names = [row.get("policy", "?") for row in csv.DictReader(f)]
+        for k, (name, row) in enumerate(zip(names, read_rows(args.references, ("mean_latency",)))):
+            ax.axhline(row["mean_latency"], ls="--", color=f"C{k + 1}", label=name)
     ax.set_yscale("log")
     ax.set_xlabel("agent-steps (millions)")
     ax.set_ylabel("time in system (ticks, log scale)")
