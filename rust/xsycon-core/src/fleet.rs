@@ -128,6 +128,11 @@ pub struct Fleet {
     next_on_patch: Vec<u32>,
     pub(crate) carrier_patch: Vec<u32>,
     pub(crate) patch_count: Vec<u32>,
+    /// Per patch, which patches of its 3 x 3 block (bit (dy + 1) * 3 + dx + 1 for the
+    /// offset (dx, dy)) hold at least one carrier: the separation check visits only those.
+    /// Empty in a large world (src/scale.rs), whose checks visit every patch of the box:
+    /// there the nine scattered writes of each update cost more than they save.
+    block_occupied: Vec<u16>,
     /// This tick's turn order (SPEC 6.4).
     pub(crate) order: Vec<u32>,
     turns: Turns,
@@ -216,6 +221,7 @@ impl Fleet {
             next_on_patch: vec![NONE; c],
             carrier_patch: vec![NONE; c],
             patch_count: vec![0; num_patches],
+            block_occupied: if crate::scale::is_large(num_patches) { Vec::new() } else { vec![0; num_patches] },
             order: (0..c as u32).collect(),
             turns: Turns {
                 sidestep_right: Turn::degrees(cfg.sidestep_deg),
@@ -258,7 +264,7 @@ impl Fleet {
                 break (x, y);
             };
             self.carriers.push(Carrier { x, y, hx, hy, energy: 0 });
-            self.link(k, torus.patch_of(x, y));
+            self.link(torus, k, torus.patch_of(x, y));
         }
         Ok(())
     }
@@ -301,8 +307,8 @@ impl Fleet {
             b.used += spent;
         }
         if p as u32 != self.carrier_patch[i] {
-            self.unlink(i);
-            self.link(i, p);
+            self.unlink(cx.torus, i);
+            self.link(cx.torus, i, p);
         }
     }
 
@@ -362,38 +368,39 @@ impl Fleet {
         let here = self.carrier_patch[i] as usize;
         let (kappa, crowd, noise) = (cx.cfg.kappa, cx.cfg.crowd_penalty, cx.cfg.tie_noise);
         let mut best = f64::NEG_INFINITY;
-        let mut choice = None;
+        let mut choice = NONE;
         let mut ties = 0u32;
         for q in cx.torus.neighbours4[here] {
-            let q = q as usize;
-            if cx.blocked[q] {
+            if cx.blocked[q as usize] {
                 continue;
             }
             let (de, hz) = match &mut self.sensor {
-                None => (cx.phi_de[q], cx.phi_hz[q]),
-                Some((s, rng)) => s.sense(cx.phi_de[q], cx.phi_hz[q], rng),
+                None => (cx.phi_de[q as usize], cx.phi_hz[q as usize]),
+                Some((s, rng)) => s.sense(cx.phi_de[q as usize], cx.phi_hz[q as usize], rng),
             };
             let jitter = if noise > 0.0 { cx.rng.random::<f64>() * noise } else { 0.0 };
-            let u = de - kappa * hz - crowd * self.patch_count[q] as f64 + jitter;
-            if u > best {
-                best = u;
-                choice = Some(q);
-                ties = 1;
-            } else if u == best {
+            let u = de - kappa * hz - crowd * self.patch_count[q as usize] as f64 + jitter;
+            // Which candidate leads is a coin flip to the branch predictor, so it is kept
+            // by selects; only an exact tie (rare with tie noise) branches.
+            if u == best {
                 // Reservoir choice: each of the tied candidates ends up chosen with equal chance.
                 ties += 1;
                 if cx.rng.random_range(0..ties) == 0 {
-                    choice = Some(q);
+                    choice = q;
                 }
             }
+            let better = u > best;
+            best = if better { u } else { best };
+            choice = if better { q } else { choice };
+            ties = if better { 1 } else { ties };
         }
         match choice {
-            Some(q) => self.move_toward(i, q, cx),
-            None => {
+            NONE => {
                 if cx.rng.random::<f64>() < cx.cfg.wander_prob {
                     self.wander_move(i, cx);
                 }
             }
+            q => self.move_toward(i, q as usize, cx),
         }
     }
 

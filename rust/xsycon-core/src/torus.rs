@@ -13,6 +13,13 @@ pub struct Torus {
     pub neighbours4: Vec<[u32; 4]>,
     /// The 3 x 3 block around each patch, row-major from (-1, -1) to (+1, +1).
     pub block9: Vec<[u32; 9]>,
+    /// width and height as f64, and the low edges min_pxcor - 0.5 and min_pycor - 0.5 of
+    /// the plane: kept because converting a usize to f64 takes several instructions on
+    /// x86-64, and the moves and distances use them all the time.
+    size_x: f64,
+    size_y: f64,
+    lo_x: f64,
+    lo_y: f64,
 }
 
 /// floor(x) as i32 without a libm call (baseline x86-64 has no rounding instruction).
@@ -64,7 +71,18 @@ impl Torus {
         // patch on the negative side (-2..1 for 4).
         let min_pxcor = -((width / 2) as i32);
         let min_pycor = -((height / 2) as i32);
-        let mut t = Torus { width, height, min_pxcor, min_pycor, neighbours4: Vec::new(), block9: Vec::new() };
+        let mut t = Torus {
+            width,
+            height,
+            min_pxcor,
+            min_pycor,
+            neighbours4: Vec::new(),
+            block9: Vec::new(),
+            size_x: width as f64,
+            size_y: height as f64,
+            lo_x: min_pxcor as f64 - 0.5,
+            lo_y: min_pycor as f64 - 0.5,
+        };
         t.neighbours4 = (0..width * height)
             .map(|i| {
                 let (px, py) = t.coords(i);
@@ -137,10 +155,7 @@ impl Torus {
     /// Wrap a point into [min - 0.5, max + 0.5) on both axes.
     #[inline]
     pub fn wrap_point(&self, x: f64, y: f64) -> (f64, f64) {
-        (
-            Self::wrap(x, self.min_pxcor as f64 - 0.5, self.width as f64),
-            Self::wrap(y, self.min_pycor as f64 - 0.5, self.height as f64),
-        )
+        (Self::wrap(x, self.lo_x, self.size_x), Self::wrap(y, self.lo_y, self.size_y))
     }
 
     /// The shortest representative of a displacement `d` with |d| < 1.5 size (always the
@@ -160,7 +175,7 @@ impl Torus {
     /// Shortest wrapped displacement from (x1, y1) to (x2, y2).
     #[inline]
     pub fn displacement(&self, x1: f64, y1: f64, x2: f64, y2: f64) -> (f64, f64) {
-        (Self::shortest(x2 - x1, self.width as f64), Self::shortest(y2 - y1, self.height as f64))
+        (Self::shortest(x2 - x1, self.size_x), Self::shortest(y2 - y1, self.size_y))
     }
 
     /// Euclidean distance along the shortest wrapped displacement.
@@ -172,7 +187,14 @@ impl Torus {
     /// Squared distance along the shortest wrapped displacement.
     #[inline]
     pub fn distance_sq(&self, x1: f64, y1: f64, x2: f64, y2: f64) -> f64 {
-        let (dx, dy) = self.displacement(x1, y1, x2, y2);
+        // |shortest(d)| without a branch: for |d| > size / 2 it is size - |d|, which is
+        // then the smaller of the two (and d - size or d + size is exactly -(size - |d|)),
+        // so the square is the same bit for bit as that of [`Torus::displacement`].
+        let short = |d: f64, size: f64| {
+            let a = d.abs();
+            a.min(size - a)
+        };
+        let (dx, dy) = (short(x2 - x1, self.size_x), short(y2 - y1, self.size_y));
         dx * dx + dy * dy
     }
 
@@ -226,6 +248,29 @@ mod tests {
         assert_eq!(t.patch_of(-0.5, 0.0), t.index(0, 0));
         assert_eq!(t.patch_of(-0.51, -1.5), t.index(-1, -1));
         assert_eq!(t.patch_of(16.49, 0.0), t.index(16, 0));
+    }
+
+    /// distance_sq takes |shortest(d)| without a branch; its square must be that of the
+    /// displacement's, bit for bit, or the separation checks would change.
+    #[test]
+    fn distance_sq_is_the_displacement_squared_bit_for_bit() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        for (w, h) in [(33, 33), (3, 5), (4, 4), (1025, 257)] {
+            let t = Torus::new(w, h);
+            let (x0, y0) = (t.min_pxcor as f64 - 0.5, t.min_pycor as f64 - 0.5);
+            let point =
+                |rng: &mut rand_pcg::Pcg64| (x0 + rng.random::<f64>() * w as f64, y0 + rng.random::<f64>() * h as f64);
+            for k in 0..200_000 {
+                let (x1, y1) = point(&mut rng);
+                // Half of the pairs at exactly half the axis apart, the case of the tie.
+                let (x2, y2) =
+                    if k % 2 == 0 { point(&mut rng) } else { t.wrap_point(x1 + 0.5 * w as f64, y1 - 0.5 * h as f64) };
+                let (dx, dy) = t.displacement(x1, y1, x2, y2);
+                let d2 = t.distance_sq(x1, y1, x2, y2);
+                assert_eq!(d2.to_bits(), (dx * dx + dy * dy).to_bits(), "({x1}, {y1}) to ({x2}, {y2}) on {w} x {h}");
+            }
+        }
     }
 
     #[test]

@@ -83,8 +83,8 @@ proptest! {
         ticks in 0u32..40,
         seed in any::<u64>(),
     ) {
-        // The spatial index (its 3 x 3 fast path visits the own patch first; larger radii
-        // take the general box or the whole world) against the definition.
+        // The spatial index (below one patch the 3 x 3 block's occupied patches, the own
+        // first; larger radii the general box or the whole world) against the definition.
         let t: toml::Table = format!(
             "world_width = {w}\nworld_height = {h}\nnum_carriers = {}\nseparation_radius = {radius}\nhazard = 0.05",
             carriers.min(w * h / 3).max(1)
@@ -98,7 +98,10 @@ proptest! {
         }
         let (torus, cs) = (sim.torus(), sim.carriers());
         for (i, c) in cs.iter().enumerate() {
-            let scan = cs.iter().enumerate().any(|(j, d)| j != i && torus.distance_sq(c.x, c.y, d.x, d.y) <= radius * radius);
+            let scan = cs.iter().enumerate().any(|(j, d)| {
+                let (dx, dy) = torus.displacement(c.x, c.y, d.x, d.y);
+                j != i && dx * dx + dy * dy <= radius * radius
+            });
             prop_assert_eq!(sim.crowded(i), scan, "carrier {} of {}, radius {}", i, cs.len(), radius);
         }
     }

@@ -1,6 +1,7 @@
 //! The fleet's spatial index (SPEC 7.2's separation check, 8.1's carriers near a demand):
-//! per patch, a singly linked list of the carriers on it and their count; and, for large
-//! worlds, the prefetch of what the coming turns will read from it (src/scale.rs).
+//! per patch, a singly linked list of the carriers on it, their count and which patches
+//! of its 3 x 3 block hold a carrier; and, for large worlds, the prefetch of what the
+//! coming turns will read from it (src/scale.rs).
 
 use super::{Fleet, TurnContext, NONE};
 use crate::torus::{floor_i32, Torus};
@@ -24,14 +25,26 @@ fn prefetch<T>(v: &T) {
 }
 
 impl Fleet {
-    pub(crate) fn link(&mut self, carrier: usize, patch: usize) {
+    pub(crate) fn link(&mut self, torus: &Torus, carrier: usize, patch: usize) {
         self.next_on_patch[carrier] = self.patch_head[patch];
         self.patch_head[patch] = carrier as u32;
         self.carrier_patch[carrier] = patch as u32;
         self.patch_count[patch] += 1;
+        if self.patch_count[patch] == 1 && !self.block_occupied.is_empty() {
+            self.flip_occupied(torus, patch);
+        }
     }
 
-    pub(crate) fn unlink(&mut self, carrier: usize) {
+    /// Flip `patch`'s bit in the block masks of the nine patches whose 3 x 3 block
+    /// holds it: it is at offset k of the patch at the opposite offset 8 - k of it.
+    /// (The bit flips exactly when the count goes from 0 to 1 or back, hence the XOR.)
+    fn flip_occupied(&mut self, torus: &Torus, patch: usize) {
+        for (k, &p) in torus.block9[patch].iter().rev().enumerate() {
+            self.block_occupied[p as usize] ^= 1 << k;
+        }
+    }
+
+    pub(crate) fn unlink(&mut self, torus: &Torus, carrier: usize) {
         let patch = self.carrier_patch[carrier] as usize;
         let mut cur = self.patch_head[patch];
         let mut prev = NONE;
@@ -46,6 +59,9 @@ impl Fleet {
             self.next_on_patch[prev as usize] = next;
         }
         self.patch_count[patch] -= 1;
+        if self.patch_count[patch] == 0 && !self.block_occupied.is_empty() {
+            self.flip_occupied(torus, patch);
+        }
     }
 
     /// Visit carriers within `radius` (distance <=) of (x, y) until `f` returns true.
@@ -64,23 +80,37 @@ impl Fleet {
             torus.distance_sq(x, y, c.x, c.y) <= r2 && f(j)
         };
         match torus.patch_box(x, y, radius) {
-            // The common case (separation checks): the box lies within the 3 x 3 block
-            // around the point's patch, whose indices are precomputed.
+            // The common case (service, SPEC 8.1: radius 2 around a patch centre): the box
+            // lies within the 5 x 5 patches around the point's, whose occupancy the masks
+            // of the four diagonal neighbours' 3 x 3 blocks tile. Only occupied patches
+            // are visited, in the same row-major order as below.
             Some((lo_x, hi_x, lo_y, hi_y))
-                if hi_x - lo_x <= 2 && hi_y - lo_y <= 2 && torus.width >= 3 && torus.height >= 3 =>
+                if !self.block_occupied.is_empty() && torus.width >= 5 && torus.height >= 5 && {
+                    let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
+                    lo_x >= px - 2 && hi_x <= px + 2 && lo_y >= py - 2 && hi_y <= py + 2
+                } =>
             {
                 let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
-                let block = &torus.block9[torus.index(px, py)];
-                for dy in (lo_y - py)..=(hi_y - py) {
-                    for dx in (lo_x - px)..=(hi_x - px) {
-                        let mut j = self.patch_head[block[((dy + 1) * 3 + dx + 1) as usize] as usize];
-                        while j != NONE {
-                            if check(j) {
-                                return true;
-                            }
-                            j = self.next_on_patch[j as usize];
+                // Bit (dy + 2) * 5 + dx + 2 for the patch at offset (dx, dy).
+                let spread = |m: u16| {
+                    let m = m as u32;
+                    (m & 7) | (m >> 3 & 7) << 5 | (m >> 6 & 7) << 10
+                };
+                let corner = |ox: i32, oy: i32| spread(self.block_occupied[torus.index(px + ox, py + oy)]);
+                let occupied = corner(-1, -1) | corner(1, -1) << 2 | corner(-1, 1) << 10 | corner(1, 1) << 12;
+                let columns = ((1u32 << (hi_x - lo_x + 1)) - 1) << (lo_x - px + 2);
+                let rows = (lo_y - py..=hi_y - py).fold(0u32, |m, dy| m | 1 << (5 * (dy + 2)));
+                let mut mask = occupied & (columns * rows);
+                while mask != 0 {
+                    let b = mask.trailing_zeros() as i32;
+                    let mut j = self.patch_head[torus.index(px + b % 5 - 2, py + b / 5 - 2)];
+                    while j != NONE {
+                        if check(j) {
+                            return true;
                         }
+                        j = self.next_on_patch[j as usize];
                     }
+                    mask &= mask - 1;
                 }
                 false
             }
@@ -104,49 +134,85 @@ impl Fleet {
 
     /// Whether a carrier other than `exclude` is within `radius` of (x, y) (distance <=).
     pub(super) fn any_carrier_within(&self, torus: &Torus, x: f64, y: f64, radius: f64, exclude: u32) -> bool {
-        let r2 = radius * radius;
-        let close = |j: u32| {
-            let c = &self.carriers[j as usize];
-            j != exclude && torus.distance_sq(x, y, c.x, c.y) <= r2
+        match torus.patch_box(x, y, radius) {
+            Some((lo_x, hi_x, lo_y, hi_y))
+                if hi_x - lo_x <= 2 && hi_y - lo_y <= 2 && torus.width >= 3 && torus.height >= 3 =>
+            {
+                let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
+                let columns = ((1u32 << (hi_x - lo_x + 1)) - 1) << (lo_x - px + 1);
+                let rows = ((1u32 << (hi_y - lo_y + 1)) - 1) << (lo_y - py + 1);
+                self.any_in_block(torus, torus.index(px, py), columns, rows, x, y, radius * radius, exclude)
+            }
+            _ => self.visit_within(torus, x, y, radius, |j| j != exclude),
+        }
+    }
+
+    /// Whether another carrier is within `radius` of carrier `i` (distance <=): SPEC 7.2's
+    /// separation check, once per turn. For a radius below one patch its box is the
+    /// carrier's own patch and, on each axis, the neighbour on the side it is within
+    /// `radius` of (a neighbour is taken a hair early, which can only add a patch whose
+    /// carriers then fail the distance test).
+    pub fn crowded(&self, torus: &Torus, i: usize, radius: f64) -> bool {
+        let c = &self.carriers[i];
+        if !(0.0..1.0).contains(&radius) || torus.width < 3 || torus.height < 3 {
+            return self.any_carrier_within(torus, c.x, c.y, radius, i as u32);
+        }
+        const HAIR: f64 = 1e-9;
+        let side = |v: f64| {
+            let f = v - floor_i32(v + 0.5) as f64; // within [-0.5, 0.5) of the patch centre
+            2 | (f < radius - 0.5 + HAIR) as u32 | ((f > 0.5 - radius - HAIR) as u32) << 2
         };
+        let here = self.carrier_patch[i] as usize;
+        self.any_in_block(torus, here, side(c.x), side(c.y), c.x, c.y, radius * radius, i as u32)
+    }
+
+    /// Whether a carrier other than `exclude` within sqrt(`r2`) of (x, y) is on one of the
+    /// patches of the 3 x 3 block around `here` in the `columns` and `rows` given (bit
+    /// dx + 1 and dy + 1 for the offset (dx, dy)). Only patches that hold a carrier are
+    /// visited (in a large world, which keeps no occupancy masks, every one), the point's
+    /// own first (where a close carrier most likely is: "any" does not depend on the order
+    /// of the visits).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn any_in_block(
+        &self,
+        torus: &Torus,
+        here: usize,
+        columns: u32,
+        rows: u32,
+        x: f64,
+        y: f64,
+        r2: f64,
+        exclude: u32,
+    ) -> bool {
         let on_patch = |p: u32| {
             let mut j = self.patch_head[p as usize];
             while j != NONE {
-                if close(j) {
+                let c = &self.carriers[j as usize];
+                if j != exclude && torus.distance_sq(x, y, c.x, c.y) <= r2 {
                     return true;
                 }
                 j = self.next_on_patch[j as usize];
             }
             false
         };
-        match torus.patch_box(x, y, radius) {
-            // The separation check: "any" does not depend on the order of the visits, so
-            // the point's own patch, where a close carrier most likely is, comes first.
-            Some((lo_x, hi_x, lo_y, hi_y))
-                if hi_x - lo_x <= 2 && hi_y - lo_y <= 2 && torus.width >= 3 && torus.height >= 3 =>
-            {
-                let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
-                let block = &torus.block9[torus.index(px, py)];
-                if on_patch(block[4]) {
-                    return true;
-                }
-                for dy in (lo_y - py)..=(hi_y - py) {
-                    for dx in (lo_x - px)..=(hi_x - px) {
-                        if (dx, dy) != (0, 0) && on_patch(block[((dy + 1) * 3 + dx + 1) as usize]) {
-                            return true;
-                        }
-                    }
-                }
-                false
-            }
-            _ => self.visit_within(torus, x, y, radius, |j| j != exclude),
+        // Bit (dy + 1) * 3 + dx + 1 of the block mask is the patch at offset (dx, dy); the
+        // rows' bits spread to 0, 3 and 6 make `columns * rows` the box's bits.
+        let rows = (rows & 1) | (rows & 2) << 2 | (rows & 4) << 4;
+        let occupied = self.block_occupied.get(here).map_or(0x1ff, |&m| m as u32);
+        let mut mask = occupied & (columns * rows);
+        if mask & 1 << 4 != 0 && on_patch(here as u32) {
+            return true;
         }
-    }
-
-    /// Whether another carrier is within `radius` of carrier `i` (distance <=).
-    pub fn crowded(&self, torus: &Torus, i: usize, radius: f64) -> bool {
-        let c = &self.carriers[i];
-        self.any_carrier_within(torus, c.x, c.y, radius, i as u32)
+        mask &= !(1 << 4);
+        let block = &torus.block9[here];
+        while mask != 0 {
+            if on_patch(block[mask.trailing_zeros() as usize]) {
+                return true;
+            }
+            mask &= mask - 1;
+        }
+        false
     }
 
     /// Before the `k`-th turn of this tick's order in a large world: prefetch the carrier
