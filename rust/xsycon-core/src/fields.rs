@@ -55,6 +55,10 @@ simd_dispatch!(
     decay_hazard_into, decay_hazard_into_avx2, decay_hazard_into_body, (src: &[f64], dst: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64)
 );
 simd_dispatch!(
+    /// [`diffuse`] with moore8 and the new field's sums; see [`diffuse_moore8_with_sums_body`].
+    diffuse_moore8_with_sums, diffuse_moore8_with_sums_avx2, diffuse_moore8_with_sums_body, (v: &mut [f64], width: usize, d: f64, scratch: &mut DiffusionScratch) -> (f64, f64)
+);
+simd_dispatch!(
     /// Diffuse field `v` (row-major, `width` columns) in place with share `d` (SPEC 4.5);
     /// see [`diffuse_body`].
     diffuse, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
@@ -88,8 +92,8 @@ impl Fields {
         Fields {
             de: vec![0.0; num_patches],
             hz: vec![0.0; num_patches],
-            scratch: DiffusionScratch::new(num_patches),
-            scratch_hz: DiffusionScratch::new(0),
+            scratch: DiffusionScratch::default(),
+            scratch_hz: DiffusionScratch::default(),
             prev: Vec::new(),
             prev_hz: Vec::new(),
             de_sums: (0.0, 0.0),
@@ -140,9 +144,6 @@ impl Fields {
             medium.transport(hz, cfg.diff_hz, scratch, prev);
         };
         if crate::scale::is_large(self.de.len()) {
-            if self.scratch_hz.rows.len() != self.hz.len() {
-                self.scratch_hz = DiffusionScratch::new(self.hz.len());
-            }
             let (de, hz) = (&mut self.de, &mut self.hz);
             let (s_de, s_hz) = (&mut self.scratch, &mut self.scratch_hz);
             let (p_de, p_hz) = (&mut self.prev, &mut self.prev_hz);
@@ -155,9 +156,9 @@ impl Fields {
         } else {
             // The same steps one field after the other (SPEC 4 lists phi_hz's decay before
             // phi_de's sources, but neither reads the other field, so no value changes).
-            update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources);
             // phi_de does not change again before this tick's statistics are sampled.
-            self.de_sums = sum_and_sumsq(&self.de);
+            self.de_sums =
+                update_demand_with_sums(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources);
             hazard(&mut self.hz, &mut self.scratch, &mut self.prev);
         }
     }
@@ -209,6 +210,25 @@ fn update_demand(
     decay_demand(de, 1.0 - cfg.decay_de, cfg.leak_de);
     write_sources(de);
     medium.transport(de, cfg.diff_de, scratch, prev);
+}
+
+/// [`update_demand`], returning phi_de's sums after it (from the diffusion's own pass
+/// where walls and wind are off and the stencil is moore8).
+fn update_demand_with_sums(
+    de: &mut [f64],
+    medium: &Medium<'_>,
+    scratch: &mut DiffusionScratch,
+    prev: &mut Vec<f64>,
+    write_sources: impl FnOnce(&mut [f64]),
+) -> (f64, f64) {
+    let cfg = medium.cfg;
+    if medium.is_plain() && matches!(cfg.diffusion, Diffusion::Moore8) {
+        decay_demand(de, 1.0 - cfg.decay_de, cfg.leak_de);
+        write_sources(de);
+        return diffuse_moore8_with_sums(de, medium.torus.width, cfg.diff_de, scratch);
+    }
+    update_demand(de, medium, scratch, prev, write_sources);
+    sum_and_sumsq(de)
 }
 
 /// What a field's transport at one tick depends on besides the field: the stencil, the
@@ -292,18 +312,25 @@ fn decay_hazard_into_body(src: &[f64], dst: &mut [f64], keep: f64, blocked: &[bo
     }
 }
 
-/// Scratch buffers reused across ticks so the field update allocates nothing.
-#[derive(Debug, Clone)]
+/// Scratch buffers reused across ticks so the field update allocates nothing (after the
+/// first).
+#[derive(Debug, Clone, Default)]
 pub struct DiffusionScratch {
-    /// Horizontal neighbour sums of the updated field.
+    /// Horizontal neighbour sums of the updated field: for moore8, row y's at rows
+    /// [(y + 1) w, (y + 2) w), with the last row's copied before the first and the first
+    /// row's after the last, so that every patch's rows above, at and below are at i, i + w
+    /// and i + 2 w (one flat loop, no wrapped rows).
     rows: Vec<f64>,
 }
 
 impl DiffusionScratch {
-    pub fn new(n: usize) -> Self {
-        let rows = vec![0.0; n];
-        crate::pages::advise_huge(&rows);
-        DiffusionScratch { rows }
+    /// The row sums' buffer for a field of `n` patches, `width` wide.
+    fn rows(&mut self, n: usize, width: usize) -> &mut [f64] {
+        if self.rows.len() != n + 2 * width {
+            self.rows = vec![0.0; n + 2 * width];
+            crate::pages::advise_huge(&self.rows);
+        }
+        &mut self.rows
     }
 }
 
@@ -318,28 +345,19 @@ impl DiffusionScratch {
 fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch) {
     let (w, n) = (width, v.len());
     let h = n / w;
-    let rows = &mut scratch.rows;
+    let rows = scratch.rows(n, w);
     match kind {
         Diffusion::Moore8 => {
-            row_sums(v, rows, w, true);
+            moore8_padded_row_sums(v, rows, w);
             let (keep, share) = moore8_weights(d);
-            // Interior rows as one flat loop (rows of 33 would each end in a scalar
-            // remainder); then the first and last rows, whose vertical neighbours wrap.
-            let combine = |c: f64, up: f64, mid: f64, down: f64| moore8_combine(keep, share, c, up, mid, down);
-            let cur = &mut v[w..n - w];
-            let (up, mid, down) = (&rows[..n - 2 * w], &rows[w..n - w], &rows[2 * w..]);
-            for (((c, u), m), dn) in cur.iter_mut().zip(up).zip(mid).zip(down) {
-                *c = combine(*c, *u, *m, *dn);
-            }
-            // Heights are at least 3 (config validation), so these rows are distinct.
-            for (y, up_y, down_y) in [(0, h - 1, 1), (h - 1, h - 2, 0)] {
-                for x in 0..w {
-                    v[y * w + x] = combine(v[y * w + x], rows[up_y * w + x], rows[y * w + x], rows[down_y * w + x]);
-                }
+            let (up, mid, down) = (&rows[..n], &rows[w..w + n], &rows[2 * w..]);
+            for (((c, u), m), dn) in v.iter_mut().zip(up).zip(mid).zip(down) {
+                *c = moore8_combine(keep, share, *c, *u, *m, *dn);
             }
         }
         Diffusion::Vonneumann4 => {
             // rows = v[x-1] + v[x+1]; then add v[y-1] + v[y+1] before v is overwritten.
+            let rows = &mut rows[..n];
             row_sums(v, rows, w, false);
             for y in 0..h {
                 let (up, down) = (((y + h - 1) % h) * w, ((y + 1) % h) * w);
@@ -353,6 +371,47 @@ fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &
             }
         }
     }
+}
+
+/// moore8's row sums into the padded layout of [`DiffusionScratch::rows`].
+#[inline(always)]
+fn moore8_padded_row_sums(v: &[f64], rows: &mut [f64], w: usize) {
+    let n = v.len();
+    row_sums(v, &mut rows[w..w + n], w, true);
+    rows.copy_within(n..n + w, 0);
+    rows.copy_within(w..2 * w, n + w);
+}
+
+/// [`diffuse`] with moore8, returning the sum and the sum of squares of the new field
+/// (the statistics' sums, SPEC 10) from the same pass, added in the same order as
+/// [`sum_and_sumsq`] adds them, so both are bit for bit the same as the two separately.
+#[inline(always)]
+fn diffuse_moore8_with_sums_body(v: &mut [f64], width: usize, d: f64, scratch: &mut DiffusionScratch) -> (f64, f64) {
+    const LANES: usize = SUM_LANES;
+    let (w, n) = (width, v.len());
+    let rows = scratch.rows(n, w);
+    moore8_padded_row_sums(v, rows, w);
+    let (keep, share) = moore8_weights(d);
+    let (up, mid, down) = (&rows[..n], &rows[w..w + n], &rows[2 * w..]);
+    let (mut s, mut q) = ([0.0f64; LANES], [0.0f64; LANES]);
+    let full = n / LANES * LANES;
+    let chunks = v[..full].chunks_exact_mut(LANES).zip(up.chunks_exact(LANES)).zip(mid.chunks_exact(LANES));
+    for (((c, u), m), dn) in chunks.zip(down.chunks_exact(LANES)) {
+        for k in 0..LANES {
+            let x = moore8_combine(keep, share, c[k], u[k], m[k], dn[k]);
+            c[k] = x;
+            s[k] += x;
+            q[k] += x * x;
+        }
+    }
+    let (mut sum, mut sumsq): (f64, f64) = (s.iter().sum(), q.iter().sum());
+    for i in full..n {
+        let x = moore8_combine(keep, share, v[i], up[i], mid[i], down[i]);
+        v[i] = x;
+        sum += x;
+        sumsq += x * x;
+    }
+    (sum, sumsq)
 }
 
 /// Horizontal 3-sums (or 2-sums without the centre) with wrap-around in x, as one flat
@@ -410,11 +469,14 @@ pub(crate) fn vonneumann4_combine(keep: f64, share: f64, c: f64, sum: f64) -> f6
     keep * c + share * sum
 }
 
+/// How many running sums [`sum_and_sumsq`] keeps (element i goes to sum i % SUM_LANES).
+const SUM_LANES: usize = 8;
+
 /// Sum and sum of squares of `v`, with independent partial sums so the loop vectorises
 /// (lane k sums elements k, k + 8, ...: the same order whatever the vector width).
 #[inline(always)]
 fn sum_and_sumsq_body(v: &[f64]) -> (f64, f64) {
-    const LANES: usize = 8;
+    const LANES: usize = SUM_LANES;
     let (mut s, mut q) = ([0.0f64; LANES], [0.0f64; LANES]);
     let chunks = v.chunks_exact(LANES);
     let rest = chunks.remainder();
@@ -435,6 +497,30 @@ fn sum_and_sumsq_body(v: &[f64]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The fused diffusion and sums against diffusion, then sum_and_sumsq, bit for bit
+    /// (widths whose field is and is not a multiple of the 8 running sums).
+    #[test]
+    fn diffusion_with_sums_is_diffusion_then_sums() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        for (w, h) in [(33, 33), (3, 3), (8, 5), (17, 4), (129, 7)] {
+            let v: Vec<f64> = (0..w * h).map(|_| rng.random::<f64>() * 3.0).collect();
+            let (mut a, mut b) = (v.clone(), v);
+            let (mut sa, mut sb) = (DiffusionScratch::default(), DiffusionScratch::default());
+            for _ in 0..3 {
+                diffuse(&mut a, w, 0.37, Diffusion::Moore8, &mut sa);
+                let (sum, sumsq) = diffuse_moore8_with_sums(&mut b, w, 0.37, &mut sb);
+                let (want_sum, want_sumsq) = sum_and_sumsq(&a);
+                assert_eq!(
+                    a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                    b.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                    "{w} x {h}"
+                );
+                assert_eq!((sum.to_bits(), sumsq.to_bits()), (want_sum.to_bits(), want_sumsq.to_bits()), "{w} x {h}");
+            }
+        }
+    }
 
     /// Direct transcription of NetLogo's rule: every patch gives d v / k to each neighbour.
     fn reference(v: &[f64], t: &Torus, d: f64, kind: Diffusion) -> Vec<f64> {
@@ -467,7 +553,7 @@ mod tests {
                 let v0 = pseudo_random_field(w * h);
                 let expect = reference(&v0, &t, 0.2, kind);
                 let mut v = v0.clone();
-                let mut s = DiffusionScratch::new(w * h);
+                let mut s = DiffusionScratch::default();
                 diffuse(&mut v, w, 0.2, kind, &mut s);
                 let (sum, sumsq) = sum_and_sumsq(&v);
                 for (a, b) in v.iter().zip(&expect) {
@@ -484,7 +570,7 @@ mod tests {
     #[test]
     fn point_source_spreads_by_the_stencil() {
         let t = Torus::new(9, 9);
-        let mut s = DiffusionScratch::new(81);
+        let mut s = DiffusionScratch::default();
         let mut v = vec![0.0; 81];
         v[t.index(0, 0)] = 8.0;
         diffuse(&mut v, 9, 0.5, Diffusion::Moore8, &mut s);
@@ -514,7 +600,7 @@ mod tests {
         for kind in [Diffusion::Moore8, Diffusion::Vonneumann4] {
             let mut a = pseudo_random_field(t.num_patches());
             let mut b = a.clone();
-            let (mut sa, mut sb) = (DiffusionScratch::new(a.len()), DiffusionScratch::new(a.len()));
+            let (mut sa, mut sb) = (DiffusionScratch::default(), DiffusionScratch::default());
             for _ in 0..50 {
                 decay_demand(&mut a, 0.98, 0.01);
                 decay_demand_body(&mut b, 0.98, 0.01);

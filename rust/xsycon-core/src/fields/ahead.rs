@@ -141,9 +141,6 @@ impl LookAhead<'_> {
         *self.de_sums = sum_and_sumsq(self.de);
         let medium = Medium::at(cfg, self.torus, self.map, next_tick);
         let (a, n) = (self.ahead, self.de.len());
-        if self.scratch_hz.rows.len() != n {
-            *self.scratch_hz = DiffusionScratch::new(n);
-        }
         if a.hz.len() != n {
             a.hz.resize(n, 0.0);
             crate::pages::advise_huge(&a.hz);
