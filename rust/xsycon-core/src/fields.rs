@@ -398,10 +398,15 @@ fn diffuse_moore8_with_sums_body(v: &mut [f64], width: usize, d: f64, scratch: &
     let chunks = v[..full].chunks_exact_mut(LANES).zip(up.chunks_exact(LANES)).zip(mid.chunks_exact(LANES));
     for (((c, u), m), dn) in chunks.zip(down.chunks_exact(LANES)) {
         for k in 0..LANES {
-            let x = moore8_combine(keep, share, c[k], u[k], m[k], dn[k]);
-            c[k] = x;
-            s[k] += x;
-            q[k] += x * x;
+            c[k] = moore8_combine(keep, share, c[k], u[k], m[k], dn[k]);
+            s[k] += c[k];
+        }
+    }
+    // The squares in a pass of their own: in the loop above the compiler pairs s[k]
+    // with q[k] in one vector and shuffles at every step.
+    for c in v[..full].chunks_exact(LANES) {
+        for k in 0..LANES {
+            q[k] += c[k] * c[k];
         }
     }
     let (mut sum, mut sumsq): (f64, f64) = (s.iter().sum(), q.iter().sum());
@@ -480,9 +485,15 @@ fn sum_and_sumsq_body(v: &[f64]) -> (f64, f64) {
     let (mut s, mut q) = ([0.0f64; LANES], [0.0f64; LANES]);
     let chunks = v.chunks_exact(LANES);
     let rest = chunks.remainder();
+    // The sums and the squares in passes of their own: in one loop the compiler pairs
+    // s[k] with q[k] in one vector and shuffles at every step.
     for c in chunks {
         for k in 0..LANES {
             s[k] += c[k];
+        }
+    }
+    for c in v.chunks_exact(LANES) {
+        for k in 0..LANES {
             q[k] += c[k] * c[k];
         }
     }
