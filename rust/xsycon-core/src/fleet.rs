@@ -128,11 +128,6 @@ pub struct Fleet {
     next_on_patch: Vec<u32>,
     pub(crate) carrier_patch: Vec<u32>,
     pub(crate) patch_count: Vec<u32>,
-    /// Per patch, which patches of its 3 x 3 block (bit (dy + 1) * 3 + dx + 1 for the
-    /// offset (dx, dy)) hold at least one carrier: the separation check visits only those.
-    /// Empty in a large world (src/scale.rs), whose checks visit every patch of the box:
-    /// there the nine scattered writes of each update cost more than they save.
-    block_occupied: Vec<u16>,
     /// This tick's turn order (SPEC 6.4).
     pub(crate) order: Vec<u32>,
     turns: Turns,
@@ -221,7 +216,6 @@ impl Fleet {
             next_on_patch: vec![NONE; c],
             carrier_patch: vec![NONE; c],
             patch_count: vec![0; num_patches],
-            block_occupied: if crate::scale::is_large(num_patches) { Vec::new() } else { vec![0; num_patches] },
             order: (0..c as u32).collect(),
             turns: Turns {
                 sidestep_right: Turn::degrees(cfg.sidestep_deg),
@@ -264,7 +258,7 @@ impl Fleet {
                 break (x, y);
             };
             self.carriers.push(Carrier { x, y, hx, hy, energy: 0 });
-            self.link(torus, k, torus.patch_of(x, y));
+            self.link(k, torus.patch_of(x, y));
         }
         Ok(())
     }
@@ -307,8 +301,8 @@ impl Fleet {
             b.used += spent;
         }
         if p as u32 != self.carrier_patch[i] {
-            self.unlink(cx.torus, i);
-            self.link(cx.torus, i, p);
+            self.unlink(i);
+            self.link(i, p);
         }
     }
 

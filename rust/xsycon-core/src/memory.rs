@@ -5,10 +5,9 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 
 /// Bytes one world holds per patch: two f64 fields, the diffusion scratch row sums, the
-/// blocked and has-demand flags, the spatial index head and count (and, below the large
-/// worlds, its 3 x 3 occupancy mask, which large_world_bytes_per_patch takes back), the
-/// coverage bin, and the shared torus tables (4 + 9 u32 neighbour indices).
-pub const BYTES_PER_PATCH: u64 = 8 + 8 + 8 + 1 + 1 + 4 + 4 + 2 + 2 + 4 * 13;
+/// blocked and has-demand flags, the spatial index head and count, the coverage bin, and
+/// the shared torus tables (4 + 9 u32 neighbour indices).
+pub const BYTES_PER_PATCH: u64 = 8 + 8 + 8 + 1 + 1 + 4 + 4 + 2 + 4 * 13;
 /// Bytes one world holds per carrier: the carrier, its index links, its reward credit
 /// and its place in the turn order.
 pub const BYTES_PER_CARRIER: u64 = 40 + 4 + 4 + 8 + 8 + 4 + 4 + 1;
@@ -26,11 +25,10 @@ pub fn scenario_bytes_per_patch(cfg: &Config) -> u64 {
 
 /// Bytes per patch a large world adds (src/scale.rs): phi_hz's own diffusion scratch, for
 /// the two fields updated at once, and the next tick's phi_de and phi_hz computed during
-/// the moves (fields/ahead.rs), with phi_hz's own field before transport under walls or wind;
-/// less the spatial index's occupancy mask, which a large world does without.
+/// the moves (fields/ahead.rs), with phi_hz's own field before transport under walls or wind.
 pub fn large_world_bytes_per_patch(cfg: &Config) -> u64 {
     if crate::scale::is_large(cfg.num_patches()) {
-        8 + 8 + 8 + (cfg.map.is_some() || cfg.wind.is_some()) as u64 * 8 - 2
+        8 + 8 + 8 + (cfg.map.is_some() || cfg.wind.is_some()) as u64 * 8
     } else {
         0
     }

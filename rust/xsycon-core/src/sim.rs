@@ -480,11 +480,11 @@ impl Simulation {
 impl Simulation {
     pub(crate) fn place_for_test(&mut self, i: usize, x: f64, y: f64, heading: f64) {
         let (x, y) = self.torus.wrap_point(x, y);
-        self.fleet.unlink(&self.torus, i);
+        self.fleet.unlink(i);
         let (hx, hy) = heading.to_radians().sin_cos();
         self.fleet.carriers[i] = Carrier { x, y, hx, hy, energy: self.fleet.carriers[i].energy };
         let p = self.torus.patch_of(x, y);
-        self.fleet.link(&self.torus, i, p);
+        self.fleet.link(i, p);
     }
 }
 

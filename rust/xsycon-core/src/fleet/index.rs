@@ -1,7 +1,6 @@
 //! The fleet's spatial index (SPEC 7.2's separation check, 8.1's carriers near a demand):
-//! per patch, a singly linked list of the carriers on it, their count and which patches
-//! of its 3 x 3 block hold a carrier; and, for large worlds, the prefetch of what the
-//! coming turns will read from it (src/scale.rs).
+//! per patch, a singly linked list of the carriers on it and their count; and, for large
+//! worlds, the prefetch of what the coming turns will read from it (src/scale.rs).
 
 use super::{Fleet, TurnContext, NONE};
 use crate::torus::{floor_i32, Torus};
@@ -25,26 +24,28 @@ fn prefetch<T>(v: &T) {
 }
 
 impl Fleet {
-    pub(crate) fn link(&mut self, torus: &Torus, carrier: usize, patch: usize) {
+    pub(crate) fn link(&mut self, carrier: usize, patch: usize) {
         self.next_on_patch[carrier] = self.patch_head[patch];
         self.patch_head[patch] = carrier as u32;
         self.carrier_patch[carrier] = patch as u32;
         self.patch_count[patch] += 1;
-        if self.patch_count[patch] == 1 && !self.block_occupied.is_empty() {
-            self.flip_occupied(torus, patch);
-        }
     }
 
     /// Flip `patch`'s bit in the block masks of the nine patches whose 3 x 3 block
     /// holds it: it is at offset k of the patch at the opposite offset 8 - k of it.
-    /// (The bit flips exactly when the count goes from 0 to 1 or back, hence the XOR.)
-    fn flip_occupied(&mut self, torus: &Torus, patch: usize) {
-        for (k, &p) in torus.block9[patch].iter().rev().enumerate() {
-            self.block_occupied[p as usize] ^= 1 << k;
+    /// Which patches of `block` (a 3 x 3 block of `Torus::block9`) hold a carrier, as bit
+    /// k for `block[k]`. Read from the list heads without a branch: whether a patch is
+    /// empty is a coin flip to the branch predictor, and the heads are in cache anyway.
+    #[inline]
+    fn occupancy_of(&self, block: &[u32; 9]) -> u32 {
+        let mut m = 0;
+        for (k, &p) in block.iter().enumerate() {
+            m |= ((self.patch_head[p as usize] != NONE) as u32) << k;
         }
+        m
     }
 
-    pub(crate) fn unlink(&mut self, torus: &Torus, carrier: usize) {
+    pub(crate) fn unlink(&mut self, carrier: usize) {
         let patch = self.carrier_patch[carrier] as usize;
         let mut cur = self.patch_head[patch];
         let mut prev = NONE;
@@ -59,9 +60,6 @@ impl Fleet {
             self.next_on_patch[prev as usize] = next;
         }
         self.patch_count[patch] -= 1;
-        if self.patch_count[patch] == 0 && !self.block_occupied.is_empty() {
-            self.flip_occupied(torus, patch);
-        }
     }
 
     /// Visit carriers within `radius` (distance <=) of (x, y) until `f` returns true.
@@ -81,22 +79,19 @@ impl Fleet {
         };
         match torus.patch_box(x, y, radius) {
             // The common case (service, SPEC 8.1: radius 2 around a patch centre): the box
-            // lies within the 5 x 5 patches around the point's, whose occupancy the masks
-            // of the four diagonal neighbours' 3 x 3 blocks tile. Only occupied patches
-            // are visited, in the same row-major order as below.
+            // lies within the 5 x 5 patches around the point's, which the 3 x 3 blocks of
+            // its four diagonal neighbours tile. Only occupied patches are visited, in the
+            // same row-major order as below.
             Some((lo_x, hi_x, lo_y, hi_y))
-                if !self.block_occupied.is_empty() && torus.width >= 5 && torus.height >= 5 && {
+                if torus.width >= 5 && torus.height >= 5 && {
                     let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
                     lo_x >= px - 2 && hi_x <= px + 2 && lo_y >= py - 2 && hi_y <= py + 2
                 } =>
             {
                 let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
                 // Bit (dy + 2) * 5 + dx + 2 for the patch at offset (dx, dy).
-                let spread = |m: u16| {
-                    let m = m as u32;
-                    (m & 7) | (m >> 3 & 7) << 5 | (m >> 6 & 7) << 10
-                };
-                let corner = |ox: i32, oy: i32| spread(self.block_occupied[torus.index(px + ox, py + oy)]);
+                let spread = |m: u32| (m & 7) | (m >> 3 & 7) << 5 | (m >> 6 & 7) << 10;
+                let corner = |ox: i32, oy: i32| spread(self.occupancy_of(&torus.block9[torus.index(px + ox, py + oy)]));
                 let occupied = corner(-1, -1) | corner(1, -1) << 2 | corner(-1, 1) << 10 | corner(1, 1) << 12;
                 let columns = ((1u32 << (hi_x - lo_x + 1)) - 1) << (lo_x - px + 2);
                 let rows = (lo_y - py..=hi_y - py).fold(0u32, |m, dy| m | 1 << (5 * (dy + 2)));
@@ -169,8 +164,7 @@ impl Fleet {
     /// Whether a carrier other than `exclude` within sqrt(`r2`) of (x, y) is on one of the
     /// patches of the 3 x 3 block around `here` in the `columns` and `rows` given (bit
     /// dx + 1 and dy + 1 for the offset (dx, dy)). Only patches that hold a carrier are
-    /// visited (in a large world, which keeps no occupancy masks, every one), the point's
-    /// own first (where a close carrier most likely is: "any" does not depend on the order
+    /// visited, the point's own first (where a close carrier most likely is: "any" does not depend on the order
     /// of the visits).
     #[allow(clippy::too_many_arguments)]
     #[inline]
@@ -199,13 +193,13 @@ impl Fleet {
         // Bit (dy + 1) * 3 + dx + 1 of the block mask is the patch at offset (dx, dy); the
         // rows' bits spread to 0, 3 and 6 make `columns * rows` the box's bits.
         let rows = (rows & 1) | (rows & 2) << 2 | (rows & 4) << 4;
-        let occupied = self.block_occupied.get(here).map_or(0x1ff, |&m| m as u32);
+        let block = &torus.block9[here];
+        let occupied = self.occupancy_of(block);
         let mut mask = occupied & (columns * rows);
         if mask & 1 << 4 != 0 && on_patch(here as u32) {
             return true;
         }
         mask &= !(1 << 4);
-        let block = &torus.block9[here];
         while mask != 0 {
             if on_patch(block[mask.trailing_zeros() as usize]) {
                 return true;
@@ -251,6 +245,51 @@ impl Fleet {
                     prefetch(&self.carriers[head as usize]);
                     prefetch(&self.next_on_patch[head as usize]);
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use rand::{RngExt, SeedableRng};
+
+    /// visit_within (the 5 x 5 path of the service, the general box, the whole world)
+    /// visits exactly the carriers a scan of all of them finds within the radius, each
+    /// once; any_carrier_within agrees with the same scan.
+    #[test]
+    fn visits_match_a_scan_of_every_carrier() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        for (w, h, c) in [(33, 33, 100), (5, 5, 8), (7, 12, 30), (4, 9, 10), (65, 40, 400)] {
+            let cfg = Config { world_width: w, world_height: h, num_carriers: c, ..Default::default() };
+            let torus = Torus::new(w as usize, h as usize);
+            let mut fleet = Fleet::new(&cfg, torus.num_patches(), 1, Vec::new());
+            fleet.place(&cfg, &torus, &vec![false; torus.num_patches()], &mut rng).unwrap();
+            let (x0, y0) = (torus.min_pxcor as f64 - 0.5, torus.min_pycor as f64 - 0.5);
+            for k in 0..2000 {
+                let (x, y) = (x0 + rng.random::<f64>() * w as f64, y0 + rng.random::<f64>() * h as f64);
+                // Demands sit on patch centres; half the points are centres.
+                let (x, y) = if k % 2 == 0 { ((x + 0.5).floor(), (y + 0.5).floor()) } else { (x, y) };
+                let (x, y) = torus.wrap_point(x, y);
+                let radius = [0.5, 0.8, 1.0, 1.5, 2.0, 2.5, 4.0][k % 7];
+                let mut want: Vec<u32> = (0..c)
+                    .filter(|&j| {
+                        let d = &fleet.carriers[j as usize];
+                        let (dx, dy) = torus.displacement(x, y, d.x, d.y);
+                        dx * dx + dy * dy <= radius * radius
+                    })
+                    .collect();
+                let mut got = Vec::new();
+                fleet.visit_within(&torus, x, y, radius, |j| {
+                    got.push(j);
+                    false
+                });
+                got.sort_unstable();
+                want.sort_unstable();
+                assert_eq!(got, want, "({x}, {y}) radius {radius} on {w} x {h}");
+                assert_eq!(fleet.any_carrier_within(&torus, x, y, radius, NONE), !want.is_empty());
             }
         }
     }
