@@ -26,8 +26,25 @@ pub struct Torus {
 /// Exact for |x| < 2^31, which covers every coordinate of a world of at most 4096 cells.
 #[inline]
 pub fn floor_i32(x: f64) -> i32 {
-    let i = x as i32;
-    i - ((i as f64) > x) as i32
+    let i = truncate_i32(x);
+    i.wrapping_sub(((i as f64) > x) as i32)
+}
+
+/// x rounded toward zero, for |x| < 2^31 (outside: i32::MIN on x86-64, saturated
+/// elsewhere). On x86-64 the one instruction `cvttsd2si`: `x as i32` adds the clamps and
+/// the NaN test of Rust's saturating cast, which every position's patch would pay.
+#[inline(always)]
+fn truncate_i32(x: f64) -> i32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvttsd_si32, _mm_set_sd};
+        // SAFETY: SSE2 is part of the x86-64 baseline, so every x86-64 CPU has it.
+        unsafe { _mm_cvttsd_si32(_mm_set_sd(x)) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        x as i32
+    }
 }
 
 /// `v` modulo `n`, fast for the common case of `v` within one period of [0, n).
