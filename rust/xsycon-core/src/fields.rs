@@ -135,7 +135,7 @@ impl Fields {
                 std::mem::swap(&mut self.de, &mut self.ahead.de);
             } else {
                 // Its sums too are left to this tick's look-ahead.
-                update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources);
+                update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources, false);
             }
             return;
         }
@@ -147,18 +147,15 @@ impl Fields {
             let (de, hz) = (&mut self.de, &mut self.hz);
             let (s_de, s_hz) = (&mut self.scratch, &mut self.scratch_hz);
             let (p_de, p_hz) = (&mut self.prev, &mut self.prev_hz);
-            let demand = || {
-                update_demand(de, &medium, s_de, p_de, write_sources);
-                sum_and_sumsq(de)
-            };
+            let demand = || update_demand(de, &medium, s_de, p_de, write_sources, true);
             let (sums, ()) = rayon::join(demand, || hazard(hz, s_hz, p_hz));
-            self.de_sums = sums;
+            self.de_sums = sums.expect("asked for the sums");
         } else {
             // The same steps one field after the other (SPEC 4 lists phi_hz's decay before
             // phi_de's sources, but neither reads the other field, so no value changes).
             // phi_de does not change again before this tick's statistics are sampled.
-            self.de_sums =
-                update_demand_with_sums(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources);
+            let sums = update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources, true);
+            self.de_sums = sums.expect("asked for the sums");
             hazard(&mut self.hz, &mut self.scratch, &mut self.prev);
         }
     }
@@ -198,37 +195,25 @@ impl Fields {
     }
 }
 
-/// phi_de's update (SPEC 4.1, 4.2, 4.4, 4.5).
+/// phi_de's update (SPEC 4.1, 4.2, 4.4, 4.5); with `sums`, also its sum and sum of squares
+/// after it (phi_de does not change again before this tick's statistics are sampled).
 fn update_demand(
     de: &mut [f64],
     medium: &Medium<'_>,
     scratch: &mut DiffusionScratch,
     prev: &mut Vec<f64>,
     write_sources: impl FnOnce(&mut [f64]),
-) {
+    sums: bool,
+) -> Option<(f64, f64)> {
     let cfg = medium.cfg;
     decay_demand(de, 1.0 - cfg.decay_de, cfg.leak_de);
     write_sources(de);
-    medium.transport(de, cfg.diff_de, scratch, prev);
-}
-
-/// [`update_demand`], returning phi_de's sums after it (from the diffusion's own pass
-/// where walls and wind are off and the stencil is moore8).
-fn update_demand_with_sums(
-    de: &mut [f64],
-    medium: &Medium<'_>,
-    scratch: &mut DiffusionScratch,
-    prev: &mut Vec<f64>,
-    write_sources: impl FnOnce(&mut [f64]),
-) -> (f64, f64) {
-    let cfg = medium.cfg;
-    if medium.is_plain() && matches!(cfg.diffusion, Diffusion::Moore8) {
-        decay_demand(de, 1.0 - cfg.decay_de, cfg.leak_de);
-        write_sources(de);
-        return diffuse_moore8_with_sums(de, medium.torus.width, cfg.diff_de, scratch);
+    if sums {
+        Some(medium.transport_with_sums(de, cfg.diff_de, scratch, prev))
+    } else {
+        medium.transport(de, cfg.diff_de, scratch, prev);
+        None
     }
-    update_demand(de, medium, scratch, prev, write_sources);
-    sum_and_sumsq(de)
 }
 
 /// What a field's transport at one tick depends on besides the field: the stencil, the
@@ -248,6 +233,22 @@ impl<'a> Medium<'a> {
     /// Walls and wind off: SPEC 4.5's diffusion alone.
     fn is_plain(&self) -> bool {
         self.map.is_none() && self.wind.is_none()
+    }
+
+    /// [`Medium::transport`], returning the new field's sum and sum of squares (from the
+    /// diffusion's own pass where walls and wind are off and the stencil is moore8).
+    fn transport_with_sums(
+        &self,
+        v: &mut [f64],
+        d: f64,
+        scratch: &mut DiffusionScratch,
+        prev: &mut Vec<f64>,
+    ) -> (f64, f64) {
+        if self.is_plain() && matches!(self.cfg.diffusion, Diffusion::Moore8) {
+            return diffuse_moore8_with_sums(v, self.torus.width, d, scratch);
+        }
+        self.transport(v, d, scratch, prev);
+        sum_and_sumsq(v)
     }
 
     /// SPEC 4.5 for field `v` with share `d`, plus the wall and wind corrections.
@@ -326,10 +327,7 @@ pub struct DiffusionScratch {
 impl DiffusionScratch {
     /// The row sums' buffer for a field of `n` patches, `width` wide.
     fn rows(&mut self, n: usize, width: usize) -> &mut [f64] {
-        if self.rows.len() != n + 2 * width {
-            self.rows = vec![0.0; n + 2 * width];
-            crate::pages::advise_huge(&self.rows);
-        }
+        crate::pages::buffer_of_len(&mut self.rows, n + 2 * width);
         &mut self.rows
     }
 }

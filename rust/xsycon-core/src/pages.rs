@@ -29,6 +29,15 @@ pub(crate) fn advise_huge<T>(v: &[T]) {
     let _ = v;
 }
 
+/// Make `v` a buffer of `n` values (zeros, backed by huge pages where large) unless it
+/// already is one: the scratch of a field kernel, sized at its first use.
+pub(crate) fn buffer_of_len(v: &mut Vec<f64>, n: usize) {
+    if v.len() != n {
+        *v = vec![0.0; n];
+        advise_huge(v);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

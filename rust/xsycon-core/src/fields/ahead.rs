@@ -141,18 +141,12 @@ impl LookAhead<'_> {
         *self.de_sums = sum_and_sumsq(self.de);
         let medium = Medium::at(cfg, self.torus, self.map, next_tick);
         let (a, n) = (self.ahead, self.de.len());
-        if a.hz.len() != n {
-            a.hz.resize(n, 0.0);
-            crate::pages::advise_huge(&a.hz);
-        }
+        crate::pages::buffer_of_len(&mut a.hz, n);
         decay_hazard_into(self.hz, &mut a.hz, 1.0 - cfg.decay_hz, self.hazard_sources, cfg.hz_source);
         medium.transport(&mut a.hz, cfg.diff_hz, self.scratch_hz, self.prev_hz);
         a.has_de = medium.is_plain();
         if a.has_de {
-            if a.de.len() != n {
-                a.de.resize(n, 0.0);
-                crate::pages::advise_huge(&a.de);
-            }
+            crate::pages::buffer_of_len(&mut a.de, n);
             decay_demand_into(self.de, &mut a.de, 1.0 - cfg.decay_de, cfg.leak_de);
             diffuse(&mut a.de, self.torus.width, cfg.diff_de, cfg.diffusion, self.scratch_de);
         }

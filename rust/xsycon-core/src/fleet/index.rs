@@ -23,6 +23,25 @@ fn prefetch<T>(v: &T) {
     let _ = v;
 }
 
+/// For a radius below one patch: the columns and rows (bits 0, 1, 2 for offsets -1, 0, +1)
+/// of the 3 x 3 block around (x, y)'s patch that can hold a point within `radius` of it:
+/// the patch and, on each axis, the neighbour on the side the point is within `radius` of
+/// (taken a hair early, which can only add a patch whose carriers then fail the distance
+/// test). None for larger radii and worlds narrower than 3.
+#[inline]
+fn block_box(torus: &Torus, x: f64, y: f64, radius: f64) -> Option<(u32, u32)> {
+    if !(0.0..1.0).contains(&radius) || torus.width < 3 || torus.height < 3 {
+        return None;
+    }
+    const HAIR: f64 = 1e-9;
+    // From the offset f within [-0.5, 0.5) of the patch centre.
+    let side = |v: f64| {
+        let f = v - floor_i32(v + 0.5) as f64;
+        2 | (f < radius - 0.5 + HAIR) as u32 | ((f > 0.5 - radius - HAIR) as u32) << 2
+    };
+    Some((side(x), side(y)))
+}
+
 impl Fleet {
     pub(crate) fn link(&mut self, carrier: usize, patch: usize) {
         self.next_on_patch[carrier] = self.patch_head[patch];
@@ -62,6 +81,19 @@ impl Fleet {
         self.patch_count[patch] -= 1;
     }
 
+    /// Visit the carriers on `patch` until `f` returns true; whether one did.
+    #[inline]
+    fn any_on_patch(&self, patch: usize, mut f: impl FnMut(u32) -> bool) -> bool {
+        let mut j = self.patch_head[patch];
+        while j != NONE {
+            if f(j) {
+                return true;
+            }
+            j = self.next_on_patch[j as usize];
+        }
+        false
+    }
+
     /// Visit carriers within `radius` (distance <=) of (x, y) until `f` returns true.
     /// Returns whether some visit returned true.
     pub(crate) fn visit_within(
@@ -77,18 +109,20 @@ impl Fleet {
             let c = &self.carriers[j as usize];
             torus.distance_sq(x, y, c.x, c.y) <= r2 && f(j)
         };
+        let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
         match torus.patch_box(x, y, radius) {
             // The common case (service, SPEC 8.1: radius 2 around a patch centre): the box
             // lies within the 5 x 5 patches around the point's, which the 3 x 3 blocks of
             // its four diagonal neighbours tile. Only occupied patches are visited, in the
             // same row-major order as below.
             Some((lo_x, hi_x, lo_y, hi_y))
-                if torus.width >= 5 && torus.height >= 5 && {
-                    let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
-                    lo_x >= px - 2 && hi_x <= px + 2 && lo_y >= py - 2 && hi_y <= py + 2
-                } =>
+                if torus.width >= 5
+                    && torus.height >= 5
+                    && lo_x >= px - 2
+                    && hi_x <= px + 2
+                    && lo_y >= py - 2
+                    && hi_y <= py + 2 =>
             {
-                let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
                 // Bit (dy + 2) * 5 + dx + 2 for the patch at offset (dx, dy).
                 let spread = |m: u32| (m & 7) | (m >> 3 & 7) << 5 | (m >> 6 & 7) << 10;
                 let corner = |ox: i32, oy: i32| spread(self.occupancy_of(&torus.block9[torus.index(px + ox, py + oy)]));
@@ -98,30 +132,15 @@ impl Fleet {
                 let mut mask = occupied & (columns * rows);
                 while mask != 0 {
                     let b = mask.trailing_zeros() as i32;
-                    let mut j = self.patch_head[torus.index(px + b % 5 - 2, py + b / 5 - 2)];
-                    while j != NONE {
-                        if check(j) {
-                            return true;
-                        }
-                        j = self.next_on_patch[j as usize];
+                    if self.any_on_patch(torus.index(px + b % 5 - 2, py + b / 5 - 2), &mut check) {
+                        return true;
                     }
                     mask &= mask - 1;
                 }
                 false
             }
             Some((lo_x, hi_x, lo_y, hi_y)) => {
-                for py in lo_y..=hi_y {
-                    for px in lo_x..=hi_x {
-                        let mut j = self.patch_head[torus.index(px, py)];
-                        while j != NONE {
-                            if check(j) {
-                                return true;
-                            }
-                            j = self.next_on_patch[j as usize];
-                        }
-                    }
-                }
-                false
+                (lo_y..=hi_y).any(|py| (lo_x..=hi_x).any(|px| self.any_on_patch(torus.index(px, py), &mut check)))
             }
             None => (0..self.carriers.len() as u32).any(check),
         }
@@ -129,43 +148,32 @@ impl Fleet {
 
     /// Whether a carrier other than `exclude` is within `radius` of (x, y) (distance <=).
     pub(super) fn any_carrier_within(&self, torus: &Torus, x: f64, y: f64, radius: f64, exclude: u32) -> bool {
-        match torus.patch_box(x, y, radius) {
-            Some((lo_x, hi_x, lo_y, hi_y))
-                if hi_x - lo_x <= 2 && hi_y - lo_y <= 2 && torus.width >= 3 && torus.height >= 3 =>
-            {
-                let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
-                let columns = ((1u32 << (hi_x - lo_x + 1)) - 1) << (lo_x - px + 1);
-                let rows = ((1u32 << (hi_y - lo_y + 1)) - 1) << (lo_y - py + 1);
-                self.any_in_block(torus, torus.index(px, py), columns, rows, x, y, radius * radius, exclude)
+        match block_box(torus, x, y, radius) {
+            Some((columns, rows)) => {
+                self.any_in_block(torus, torus.patch_of(x, y), columns, rows, x, y, radius * radius, exclude)
             }
-            _ => self.visit_within(torus, x, y, radius, |j| j != exclude),
+            None => self.visit_within(torus, x, y, radius, |j| j != exclude),
         }
     }
 
     /// Whether another carrier is within `radius` of carrier `i` (distance <=): SPEC 7.2's
-    /// separation check, once per turn. For a radius below one patch its box is the
-    /// carrier's own patch and, on each axis, the neighbour on the side it is within
-    /// `radius` of (a neighbour is taken a hair early, which can only add a patch whose
-    /// carriers then fail the distance test).
+    /// separation check, once per turn (its patch is known: no index to compute).
     pub fn crowded(&self, torus: &Torus, i: usize, radius: f64) -> bool {
         let c = &self.carriers[i];
-        if !(0.0..1.0).contains(&radius) || torus.width < 3 || torus.height < 3 {
-            return self.any_carrier_within(torus, c.x, c.y, radius, i as u32);
+        match block_box(torus, c.x, c.y, radius) {
+            Some((columns, rows)) => {
+                let here = self.carrier_patch[i] as usize;
+                self.any_in_block(torus, here, columns, rows, c.x, c.y, radius * radius, i as u32)
+            }
+            None => self.any_carrier_within(torus, c.x, c.y, radius, i as u32),
         }
-        const HAIR: f64 = 1e-9;
-        let side = |v: f64| {
-            let f = v - floor_i32(v + 0.5) as f64; // within [-0.5, 0.5) of the patch centre
-            2 | (f < radius - 0.5 + HAIR) as u32 | ((f > 0.5 - radius - HAIR) as u32) << 2
-        };
-        let here = self.carrier_patch[i] as usize;
-        self.any_in_block(torus, here, side(c.x), side(c.y), c.x, c.y, radius * radius, i as u32)
     }
 
     /// Whether a carrier other than `exclude` within sqrt(`r2`) of (x, y) is on one of the
     /// patches of the 3 x 3 block around `here` in the `columns` and `rows` given (bit
     /// dx + 1 and dy + 1 for the offset (dx, dy)). Only patches that hold a carrier are
-    /// visited, the point's own first (where a close carrier most likely is: "any" does not depend on the order
-    /// of the visits).
+    /// visited, the point's own first (where a close carrier most likely is: "any" does
+    /// not depend on the order of the visits).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn any_in_block(
@@ -179,29 +187,21 @@ impl Fleet {
         r2: f64,
         exclude: u32,
     ) -> bool {
-        let on_patch = |p: u32| {
-            let mut j = self.patch_head[p as usize];
-            while j != NONE {
-                let c = &self.carriers[j as usize];
-                if j != exclude && torus.distance_sq(x, y, c.x, c.y) <= r2 {
-                    return true;
-                }
-                j = self.next_on_patch[j as usize];
-            }
-            false
+        let close = |j: u32| {
+            let c = &self.carriers[j as usize];
+            j != exclude && torus.distance_sq(x, y, c.x, c.y) <= r2
         };
         // Bit (dy + 1) * 3 + dx + 1 of the block mask is the patch at offset (dx, dy); the
         // rows' bits spread to 0, 3 and 6 make `columns * rows` the box's bits.
         let rows = (rows & 1) | (rows & 2) << 2 | (rows & 4) << 4;
         let block = &torus.block9[here];
-        let occupied = self.occupancy_of(block);
-        let mut mask = occupied & (columns * rows);
-        if mask & 1 << 4 != 0 && on_patch(here as u32) {
+        let mut mask = self.occupancy_of(block) & (columns * rows);
+        if mask & 1 << 4 != 0 && self.any_on_patch(here, close) {
             return true;
         }
         mask &= !(1 << 4);
         while mask != 0 {
-            if on_patch(block[mask.trailing_zeros() as usize]) {
+            if self.any_on_patch(block[mask.trailing_zeros() as usize] as usize, close) {
                 return true;
             }
             mask &= mask - 1;
