@@ -228,6 +228,19 @@ def test_plain_install_finds_shipped_configs():
     assert os.path.samefile(xs.config_path("paper.toml").parent, Path(xs.__file__).parent / "configs")
 
 
+def test_a_toml_text_given_as_a_path_is_one_line_that_says_so():
+    """A config's text where its path belongs (an easy slip in a script) is named by its
+    start and length, from Python and from the CLI, not echoed over 80 lines."""
+    text = xs.config_path("paper.toml").read_text()
+    for call in (lambda: xs.load_config(text), lambda: xs.find_config(text)):
+        with pytest.raises(OSError) as e:
+            call()
+        assert "expected the path of a file" in str(e.value) and "\n" not in str(e.value)
+    r = cli("run", text)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.count("\n") == 1 and "expected the path of a file" in r.stderr, r.stderr
+
+
 def test_a_bad_policy_is_named_before_any_episode_runs(tmp_path):
     """With greedy first and a missing model second, the error comes at once, not after
     greedy's episodes (over a grid that would be minutes of work thrown away)."""

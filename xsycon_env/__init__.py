@@ -86,15 +86,27 @@ def find_config(path: str | os.PathLike[str]) -> Path:
     """``path`` if it exists; otherwise, for ``configs/NAME``, the shipped config NAME (so
     that the README's commands work from any folder after a plain ``pip install``)."""
     p = Path(path)
-    if p.exists():
-        return p
+    try:
+        if p.exists():
+            return p
+    except OSError:  # a name the OS cannot even look up (too long, say): no such file
+        pass
     parts = p.parts
     if len(parts) > 1 and parts[0] == "configs":
         try:
             return config_path(Path(*parts[1:]))
         except FileNotFoundError:
             pass
-    raise FileNotFoundError(f"{path}: no such file")
+    raise FileNotFoundError(f"{_path_for_message(str(path))}: no such file")
+
+
+def _path_for_message(path: str) -> str:
+    """A path as an error shows it: on one line, and, when it is not a file name at all (a
+    TOML text passed where a path was expected), its start and its length (as the core's
+    I/O errors do)."""
+    if "\n" not in path and len(path) <= 200:
+        return path
+    return f"`{path.splitlines()[0][:40]}...` (a text of {len(path)} characters, expected the path of a file)"
 
 
 def load_config(path: str | os.PathLike[str] | None = None, **overrides: Any) -> Config:
