@@ -13,19 +13,31 @@ mod transport;
 
 pub(crate) use ahead::LookAhead;
 
-/// Define `pub fn $name` that runs `$body_fn` compiled for AVX2 when the CPU has it and
-/// for baseline x86-64 (SSE2) otherwise. The two compile the same element-wise IEEE
-/// operations in the same order (no FMA contraction), so their results are bit for bit
-/// the same; AVX2 only does four f64 lanes at a time instead of two.
+/// Define `pub fn $name` that runs `$body_fn` compiled for AVX-512 (eight f64 lanes) or
+/// AVX2 (four) when the CPU has it, and for baseline x86-64 (SSE2, two) otherwise. All
+/// compile the same element-wise IEEE operations in the same order (no FMA contraction),
+/// so their results are bit for bit the same; only the vector width differs.
 macro_rules! simd_dispatch {
-    ($(#[$doc:meta])* $name:ident, $avx2:ident, $body_fn:ident, ($($arg:ident : $ty:ty),*) $(-> $ret:ty)?) => {
+    ($(#[$doc:meta])* $name:ident, $avx512:ident, $avx2:ident, $body_fn:ident, ($($arg:ident : $ty:ty),*) $(-> $ret:ty)?) => {
         $(#[$doc])*
         pub fn $name($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, checked just above.
-                return unsafe { $avx2($($arg),*) };
+            {
+                if has_avx512() {
+                    // SAFETY: the CPU supports these AVX-512 subsets, checked just above.
+                    return unsafe { $avx512($($arg),*) };
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU supports AVX2, checked just above.
+                    return unsafe { $avx2($($arg),*) };
+                }
             }
+            $body_fn($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl")]
+        unsafe fn $avx512($($arg: $ty),*) $(-> $ret)? {
             $body_fn($($arg),*)
         }
 
@@ -37,35 +49,46 @@ macro_rules! simd_dispatch {
     };
 }
 
+/// Whether the CPU has the AVX-512 subsets the kernels are compiled for (foundation,
+/// byte/word for the blocked mask's bytes, dq and the 256/128-bit forms).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn has_avx512() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512bw")
+        && std::arch::is_x86_feature_detected!("avx512dq")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+}
+
 simd_dispatch!(
     /// phi_de's pointwise decay (SPEC 4.1-4.2): `v = max(0, v (1 - decay) - leak)`.
-    decay_demand, decay_demand_avx2, decay_demand_body, (v: &mut [f64], keep: f64, leak: f64)
+    decay_demand, decay_demand_avx512, decay_demand_avx2, decay_demand_body, (v: &mut [f64], keep: f64, leak: f64)
 );
 simd_dispatch!(
     /// phi_hz's pointwise decay and reseed (SPEC 4.1, 4.3): `v = v (1 - decay)`, then
     /// `v = hz_source` on blocked patches.
-    decay_hazard, decay_hazard_avx2, decay_hazard_body, (v: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64)
+    decay_hazard, decay_hazard_avx512, decay_hazard_avx2, decay_hazard_body, (v: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64)
 );
 simd_dispatch!(
     /// [`decay_demand`] from `src` into `dst`.
-    decay_demand_into, decay_demand_into_avx2, decay_demand_into_body, (src: &[f64], dst: &mut [f64], keep: f64, leak: f64)
+    decay_demand_into, decay_demand_into_avx512, decay_demand_into_avx2, decay_demand_into_body, (src: &[f64], dst: &mut [f64], keep: f64, leak: f64)
 );
 simd_dispatch!(
     /// [`decay_hazard`] from `src` into `dst`.
-    decay_hazard_into, decay_hazard_into_avx2, decay_hazard_into_body, (src: &[f64], dst: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64)
+    decay_hazard_into, decay_hazard_into_avx512, decay_hazard_into_avx2, decay_hazard_into_body, (src: &[f64], dst: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64)
 );
 simd_dispatch!(
     /// [`diffuse`] with moore8 and the new field's sums; see [`diffuse_moore8_with_sums_body`].
-    diffuse_moore8_with_sums, diffuse_moore8_with_sums_avx2, diffuse_moore8_with_sums_body, (v: &mut [f64], width: usize, d: f64, scratch: &mut DiffusionScratch) -> (f64, f64)
+    diffuse_moore8_with_sums, diffuse_moore8_with_sums_avx512, diffuse_moore8_with_sums_avx2, diffuse_moore8_with_sums_body, (v: &mut [f64], width: usize, d: f64, scratch: &mut DiffusionScratch) -> (f64, f64)
 );
 simd_dispatch!(
     /// Diffuse field `v` (row-major, `width` columns) in place with share `d` (SPEC 4.5);
     /// see [`diffuse_body`].
-    diffuse, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
+    diffuse, diffuse_avx512, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
 );
 simd_dispatch!(
     /// Sum and sum of squares of `v`; see [`sum_and_sumsq_body`].
-    sum_and_sumsq, sum_and_sumsq_avx2, sum_and_sumsq_body, (v: &[f64]) -> (f64, f64)
+    sum_and_sumsq, sum_and_sumsq_avx512, sum_and_sumsq_avx2, sum_and_sumsq_body, (v: &[f64]) -> (f64, f64)
 );
 
 /// The two fields (SPEC 1: phi_de and phi_hz on every patch, row-major) with the
@@ -593,34 +616,98 @@ mod tests {
         assert_eq!(v[t.index(1, 1)], 0.0);
     }
 
+    /// Every kernel tier this CPU has (AVX-512, AVX2) against the plain loops, bit for bit.
     #[test]
     fn simd_paths_are_bit_identical() {
-        // Say which kernel the dispatch chose, so a run on a host without AVX2 (where
-        // this compares the SSE2 fallback with itself) is visible as such; CI runs this
-        // test in release too, where the optimised code is what the benchmarks measure.
+        type Tier = (&'static str, fn(&mut [f64], &mut [f64], &[bool], Diffusion, &mut DiffusionScratch) -> (f64, f64));
+        // One tick-like sequence of every kernel of a tier, on phi_de-like `a` and
+        // phi_hz-like `b`; returns sums that depend on every kernel's output.
+        macro_rules! tier {
+            ($name:expr, $dd:ident, $dh:ident, $ddi:ident, $dhi:ident, $diff:ident, $diffs:ident, $sums:ident) => {
+                ($name, |a, b, blocked, kind, s| {
+                    #[allow(unused_unsafe)]
+                    // SAFETY: a tier is only listed where the CPU has its features.
+                    unsafe {
+                        $dd(a, 0.98, 0.01);
+                        $dh(b, 0.99, blocked, 12.0);
+                        $diff(b, 33, 0.05, kind, s);
+                        let sums = if kind == Diffusion::Moore8 {
+                            $diffs(a, 33, 0.2, s)
+                        } else {
+                            $diff(a, 33, 0.2, kind, s);
+                            $sums(a)
+                        };
+                        let mut c = a.to_vec();
+                        $ddi(a, &mut c, 0.98, 0.01);
+                        $dhi(&c.clone(), &mut c, 0.99, blocked, 12.0);
+                        (sums.0 + $sums(&c).0, sums.1)
+                    }
+                })
+            };
+        }
+        #[allow(unused_mut)]
+        let mut tiers: Vec<Tier> = Vec::new();
         #[cfg(target_arch = "x86_64")]
-        let kernel = if std::arch::is_x86_feature_detected!("avx2") { "AVX2" } else { "SSE2 fallback (no AVX2)" };
-        #[cfg(not(target_arch = "x86_64"))]
-        let kernel = "portable (not x86-64)";
+        {
+            if has_avx512() {
+                tiers.push(tier!(
+                    "AVX-512",
+                    decay_demand_avx512,
+                    decay_hazard_avx512,
+                    decay_demand_into_avx512,
+                    decay_hazard_into_avx512,
+                    diffuse_avx512,
+                    diffuse_moore8_with_sums_avx512,
+                    sum_and_sumsq_avx512
+                ));
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                tiers.push(tier!(
+                    "AVX2",
+                    decay_demand_avx2,
+                    decay_hazard_avx2,
+                    decay_demand_into_avx2,
+                    decay_hazard_into_avx2,
+                    diffuse_avx2,
+                    diffuse_moore8_with_sums_avx2,
+                    sum_and_sumsq_avx2
+                ));
+            }
+        }
+        let plain: Tier = tier!(
+            "plain loops",
+            decay_demand_body,
+            decay_hazard_body,
+            decay_demand_into_body,
+            decay_hazard_into_body,
+            diffuse_body,
+            diffuse_moore8_with_sums_body,
+            sum_and_sumsq_body
+        );
+        // Say which tiers were compared, so a host without them (where only the plain
+        // loops run) is visible as such; CI runs this test in release too, where the
+        // optimised code is what the benchmarks measure.
         let profile = if cfg!(debug_assertions) { "debug" } else { "release" };
-        println!("fields: dispatched kernel = {kernel}, compared with the plain loops ({profile} build)");
+        let names: Vec<&str> = tiers.iter().map(|t| t.0).collect();
+        println!("fields: kernels {names:?} compared with the plain loops ({profile} build)");
         let t = Torus::new(33, 33);
         let blocked: Vec<bool> = (0..t.num_patches()).map(|i| i % 7 == 0).collect();
         for kind in [Diffusion::Moore8, Diffusion::Vonneumann4] {
-            let mut a = pseudo_random_field(t.num_patches());
-            let mut b = a.clone();
-            let (mut sa, mut sb) = (DiffusionScratch::default(), DiffusionScratch::default());
-            for _ in 0..50 {
-                decay_demand(&mut a, 0.98, 0.01);
-                decay_demand_body(&mut b, 0.98, 0.01);
-                decay_hazard(&mut a, 0.99, &blocked, 12.0);
-                decay_hazard_body(&mut b, 0.99, &blocked, 12.0);
-                diffuse(&mut a, 33, 0.2, kind, &mut sa);
-                diffuse_body(&mut b, 33, 0.2, kind, &mut sb);
+            let run = |tier: &Tier| {
+                let (mut a, mut b) = (pseudo_random_field(t.num_patches()), pseudo_random_field(t.num_patches()));
+                let mut s = DiffusionScratch::default();
+                let sums: Vec<(u64, u64)> = (0..50)
+                    .map(|_| {
+                        let (x, y) = (tier.1)(&mut a, &mut b, &blocked, kind, &mut s);
+                        (x.to_bits(), y.to_bits())
+                    })
+                    .collect();
+                (a.iter().chain(&b).map(|x| x.to_bits()).collect::<Vec<u64>>(), sums)
+            };
+            let want = run(&plain);
+            for tier in &tiers {
+                assert!(run(tier) == want, "{} differs from the plain loops with {kind:?}", tier.0);
             }
-            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "{kind:?}");
-            let (x, y) = (sum_and_sumsq(&a), sum_and_sumsq_body(&b));
-            assert_eq!((x.0.to_bits(), x.1.to_bits()), (y.0.to_bits(), y.1.to_bits()));
         }
     }
 
