@@ -422,8 +422,20 @@ impl Fleet {
     /// A failed carrier does nothing (not even the coverage bump: it senses nothing);
     /// a slow carrier off its tick stays; a battery carrier may charge, go home or be
     /// stranded instead.
-    #[inline]
+    #[inline(always)]
     fn begin_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) -> bool {
+        // Without those rules (the paper's model) the turn is only the bump, inlined into
+        // every turn; the rules' checks stay out of line.
+        if self.failures.is_none() && self.battery.is_none() {
+            cx.coverage.bump(self.carrier_patch[i] as usize);
+            return true;
+        }
+        self.begin_scenario_turn(i, cx)
+    }
+
+    /// [`Fleet::begin_turn`] with `[failures]` or `[battery]` on.
+    #[inline(never)]
+    fn begin_scenario_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) -> bool {
         if let Some(f) = &self.failures {
             if f.failed[i] {
                 return false;
