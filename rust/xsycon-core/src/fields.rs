@@ -6,6 +6,7 @@
 
 use crate::config::{Config, Diffusion};
 use crate::map::Map;
+use crate::pages::AlignedBuf;
 use crate::torus::Torus;
 
 mod ahead;
@@ -95,8 +96,8 @@ simd_dispatch!(
 /// scratch their update reuses and the sums of phi_de the statistics read.
 #[derive(Debug, Clone)]
 pub struct Fields {
-    pub(crate) de: Vec<f64>,
-    pub(crate) hz: Vec<f64>,
+    pub(crate) de: AlignedBuf,
+    pub(crate) hz: AlignedBuf,
     scratch: DiffusionScratch,
     /// phi_hz's own scratch when the two fields are updated at once (large worlds).
     scratch_hz: DiffusionScratch,
@@ -113,8 +114,8 @@ impl Fields {
     /// Both fields zero (SPEC 3.1).
     pub fn new(num_patches: usize) -> Fields {
         Fields {
-            de: vec![0.0; num_patches],
-            hz: vec![0.0; num_patches],
+            de: AlignedBuf::zeros(num_patches),
+            hz: AlignedBuf::zeros(num_patches),
             scratch: DiffusionScratch::default(),
             scratch_hz: DiffusionScratch::default(),
             prev: Vec::new(),
@@ -162,7 +163,7 @@ impl Fields {
             }
             return;
         }
-        let hazard = |hz: &mut Vec<f64>, scratch: &mut DiffusionScratch, prev: &mut Vec<f64>| {
+        let hazard = |hz: &mut [f64], scratch: &mut DiffusionScratch, prev: &mut Vec<f64>| {
             decay_hazard(hz, 1.0 - cfg.decay_hz, hazard_sources, cfg.hz_source);
             medium.transport(hz, cfg.diff_hz, scratch, prev);
         };
@@ -344,7 +345,7 @@ pub struct DiffusionScratch {
     /// [(y + 1) w, (y + 2) w), with the last row's copied before the first and the first
     /// row's after the last, so that every patch's rows above, at and below are at i, i + w
     /// and i + 2 w (one flat loop, no wrapped rows).
-    rows: Vec<f64>,
+    rows: AlignedBuf,
 }
 
 impl DiffusionScratch {

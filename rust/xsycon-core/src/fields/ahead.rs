@@ -24,6 +24,7 @@ use super::{
 };
 use crate::config::{Config, Diffusion};
 use crate::map::Map;
+use crate::pages::AlignedBuf;
 use crate::torus::Torus;
 
 /// The buffers of the next tick's update and the tick they are for.
@@ -33,9 +34,9 @@ pub(super) struct Ahead {
     tick: Option<u32>,
     has_de: bool,
     /// The next phi_hz, in full.
-    pub(super) hz: Vec<f64>,
+    pub(super) hz: AlignedBuf,
     /// The next phi_de without its sources.
-    pub(super) de: Vec<f64>,
+    pub(super) de: AlignedBuf,
     /// The patches within one (`near`) and two (`far`) of a source, reused.
     near: Vec<u32>,
     far: Vec<u32>,
