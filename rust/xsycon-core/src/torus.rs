@@ -20,6 +20,8 @@ pub struct Torus {
     size_y: f64,
     lo_x: f64,
     lo_y: f64,
+    /// ceil(2^64 / width): index / width as one multiply ([`Torus::coords`]).
+    width_reciprocal: u64,
 }
 
 /// floor(x) as i32 without a libm call (baseline x86-64 has no rounding instruction).
@@ -99,6 +101,7 @@ impl Torus {
             size_y: height as f64,
             lo_x: min_pxcor as f64 - 0.5,
             lo_y: min_pycor as f64 - 0.5,
+            width_reciprocal: (u64::MAX / width.max(1) as u64).wrapping_add(1),
         };
         t.neighbours4 = (0..width * height)
             .map(|i| {
@@ -136,7 +139,17 @@ impl Torus {
     /// (pxcor, pycor) of a patch index.
     #[inline]
     pub fn coords(&self, index: usize) -> (i32, i32) {
-        ((index % self.width) as i32 + self.min_pxcor, (index / self.width) as i32 + self.min_pycor)
+        // index / width as the high half of index * ceil(2^64 / width), exact for every
+        // 32-bit index (Lemire, Kaser and Kurz 2019, "Faster remainder by direct
+        // computation"): a move's target patch is on the path of every move, and a
+        // division is some 15 cycles. A width of 1 (reciprocal 0) is the exception.
+        let (y, x) = if index <= u32::MAX as usize && self.width > 1 {
+            let y = ((index as u128 * self.width_reciprocal as u128) >> 64) as usize;
+            (y, index - y * self.width)
+        } else {
+            (index / self.width, index % self.width)
+        };
+        (x as i32 + self.min_pxcor, y as i32 + self.min_pycor)
     }
 
     /// The patch a point belongs to: (round(x), round(y)) with .5 rounding up.
@@ -254,6 +267,21 @@ mod tests {
     fn floor_i32_is_floor() {
         for &x in &[-2.5, -2.0, -1.0000001, -0.5, -0.0, 0.0, 0.49999, 0.5, 1.0, 15.999, 16.5, -16.5] {
             assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+        }
+    }
+
+    /// coords' multiply is index / width and index % width, for every patch of many
+    /// widths and for indices at the top of the 32-bit range.
+    #[test]
+    fn coords_is_the_division() {
+        for w in (1..=70).chain([127, 128, 129, 1000, 1025, 2049, 4096, 65_535]) {
+            let t = Torus::new(w, 3);
+            let check = |i: usize| {
+                let want = ((i % w) as i32 + t.min_pxcor, (i / w) as i32 + t.min_pycor);
+                assert_eq!(t.coords(i), want, "index {i}, width {w}");
+            };
+            (0..(w * 3).max(5000)).for_each(check);
+            (0..5000).for_each(|k| check(u32::MAX as usize - k));
         }
     }
 
