@@ -96,7 +96,7 @@ impl Demands {
             let fires = d.beacon
                 && match (rate, self.beacon_rng.as_mut()) {
                     (Some((period, prob)), Some(rng)) => {
-                        ticks % period == 0 && (prob >= 1.0 || rng.random::<f64>() < prob)
+                        ticks.is_multiple_of(period) && (prob >= 1.0 || rng.random::<f64>() < prob)
                     }
                     _ => true,
                 };

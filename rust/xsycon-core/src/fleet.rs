@@ -444,7 +444,7 @@ impl Fleet {
         cx.coverage.bump(self.carrier_patch[i] as usize);
         if let Some(f) = &self.failures {
             let period = f.period[i];
-            if period > 1 && (cx.ticks as usize + i) % period as usize != 0 {
+            if period > 1 && !(cx.ticks as usize + i).is_multiple_of(period as usize) {
                 return false;
             }
         }

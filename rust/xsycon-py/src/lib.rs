@@ -394,7 +394,7 @@ fn advance(py: Python<'_>, sim: &mut Simulation, n: u64) -> PyResult<()> {
             while k < left && sim.ended().is_none() {
                 sim.step();
                 k += 1;
-                if k % 64 == 0 && start.elapsed() > std::time::Duration::from_millis(50) {
+                if k.is_multiple_of(64) && start.elapsed() > std::time::Duration::from_millis(50) {
                     break;
                 }
             }

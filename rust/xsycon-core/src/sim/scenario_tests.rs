@@ -194,7 +194,7 @@ fn intermittent_beacons_fire_at_the_given_rate() {
         let wrote = sim.phi_de()[patch] - before;
         if wrote > 0.0 {
             fired += 1;
-            off_period += (t % 4 != 0) as u32;
+            off_period += !t.is_multiple_of(4) as u32;
         }
         sim.move_with_actions(&[Action::Stay]).unwrap();
         sim.finish_tick();
