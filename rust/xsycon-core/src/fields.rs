@@ -10,7 +10,10 @@ use crate::pages::AlignedBuf;
 use crate::torus::Torus;
 
 mod ahead;
+mod sums;
 mod transport;
+
+pub use sums::sum_and_sumsq;
 
 pub(crate) use ahead::LookAhead;
 
@@ -86,10 +89,6 @@ simd_dispatch!(
     /// Diffuse field `v` (row-major, `width` columns) in place with share `d` (SPEC 4.5);
     /// see [`diffuse_body`].
     diffuse, diffuse_avx512, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
-);
-simd_dispatch!(
-    /// Sum and sum of squares of `v`; see [`sum_and_sumsq_body`].
-    sum_and_sumsq, sum_and_sumsq_avx512, sum_and_sumsq_avx2, sum_and_sumsq_body, (v: &[f64]) -> (f64, f64)
 );
 
 /// The two fields (SPEC 1: phi_de and phi_hz on every patch, row-major) with the
@@ -405,40 +404,15 @@ fn moore8_padded_row_sums(v: &[f64], rows: &mut [f64], w: usize) {
 }
 
 /// [`diffuse`] with moore8, returning the sum and the sum of squares of the new field
-/// (the statistics' sums, SPEC 10) from the same pass, added in the same order as
-/// [`sum_and_sumsq`] adds them, so both are bit for bit the same as the two separately.
+/// (the statistics' sums, SPEC 9) from its last pass (fields/sums.rs), bit for bit the
+/// same as the diffusion followed by [`sum_and_sumsq`].
 #[inline(always)]
 fn diffuse_moore8_with_sums_body(v: &mut [f64], width: usize, d: f64, scratch: &mut DiffusionScratch) -> (f64, f64) {
-    const LANES: usize = SUM_LANES;
     let (w, n) = (width, v.len());
     let rows = scratch.rows(n, w);
     moore8_padded_row_sums(v, rows, w);
     let (keep, share) = moore8_weights(d);
-    let (up, mid, down) = (&rows[..n], &rows[w..w + n], &rows[2 * w..]);
-    let (mut s, mut q) = ([0.0f64; LANES], [0.0f64; LANES]);
-    let full = n / LANES * LANES;
-    let chunks = v[..full].chunks_exact_mut(LANES).zip(up.chunks_exact(LANES)).zip(mid.chunks_exact(LANES));
-    for (((c, u), m), dn) in chunks.zip(down.chunks_exact(LANES)) {
-        for k in 0..LANES {
-            c[k] = moore8_combine(keep, share, c[k], u[k], m[k], dn[k]);
-            s[k] += c[k];
-        }
-    }
-    // The squares in a pass of their own: in the loop above the compiler pairs s[k]
-    // with q[k] in one vector and shuffles at every step.
-    for c in v[..full].chunks_exact(LANES) {
-        for k in 0..LANES {
-            q[k] += c[k] * c[k];
-        }
-    }
-    let (mut sum, mut sumsq): (f64, f64) = (s.iter().sum(), q.iter().sum());
-    for i in full..n {
-        let x = moore8_combine(keep, share, v[i], up[i], mid[i], down[i]);
-        v[i] = x;
-        sum += x;
-        sumsq += x * x;
-    }
-    (sum, sumsq)
+    sums::moore8_combine_with_sums(v, &rows[..n], &rows[w..w + n], &rows[2 * w..], keep, share)
 }
 
 /// Horizontal 3-sums (or 2-sums without the centre) with wrap-around in x, as one flat
@@ -494,37 +468,6 @@ pub(crate) fn vonneumann4_weights(d: f64) -> (f64, f64) {
 #[inline(always)]
 pub(crate) fn vonneumann4_combine(keep: f64, share: f64, c: f64, sum: f64) -> f64 {
     keep * c + share * sum
-}
-
-/// How many running sums [`sum_and_sumsq`] keeps (element i goes to sum i % SUM_LANES).
-const SUM_LANES: usize = 8;
-
-/// Sum and sum of squares of `v`, with independent partial sums so the loop vectorises
-/// (lane k sums elements k, k + 8, ...: the same order whatever the vector width).
-#[inline(always)]
-fn sum_and_sumsq_body(v: &[f64]) -> (f64, f64) {
-    const LANES: usize = SUM_LANES;
-    let (mut s, mut q) = ([0.0f64; LANES], [0.0f64; LANES]);
-    let chunks = v.chunks_exact(LANES);
-    let rest = chunks.remainder();
-    // The sums and the squares in passes of their own: in one loop the compiler pairs
-    // s[k] with q[k] in one vector and shuffles at every step.
-    for c in chunks {
-        for k in 0..LANES {
-            s[k] += c[k];
-        }
-    }
-    for c in v.chunks_exact(LANES) {
-        for k in 0..LANES {
-            q[k] += c[k] * c[k];
-        }
-    }
-    let (mut sum, mut sumsq): (f64, f64) = (s.iter().sum(), q.iter().sum());
-    for &x in rest {
-        sum += x;
-        sumsq += x * x;
-    }
-    (sum, sumsq)
 }
 
 #[cfg(test)]
@@ -624,7 +567,7 @@ mod tests {
         // One tick-like sequence of every kernel of a tier, on phi_de-like `a` and
         // phi_hz-like `b`; returns sums that depend on every kernel's output.
         macro_rules! tier {
-            ($name:expr, $dd:ident, $dh:ident, $ddi:ident, $dhi:ident, $diff:ident, $diffs:ident, $sums:ident) => {
+            ($name:expr, $dd:ident, $dh:ident, $ddi:ident, $dhi:ident, $diff:ident, $diffs:ident) => {
                 ($name, |a, b, blocked, kind, s| {
                     #[allow(unused_unsafe)]
                     // SAFETY: a tier is only listed where the CPU has its features.
@@ -636,12 +579,12 @@ mod tests {
                             $diffs(a, 33, 0.2, s)
                         } else {
                             $diff(a, 33, 0.2, kind, s);
-                            $sums(a)
+                            sum_and_sumsq(a)
                         };
                         let mut c = a.to_vec();
                         $ddi(a, &mut c, 0.98, 0.01);
                         $dhi(&c.clone(), &mut c, 0.99, blocked, 12.0);
-                        (sums.0 + $sums(&c).0, sums.1)
+                        (sums.0 + sum_and_sumsq(&c).0, sums.1)
                     }
                 })
             };
@@ -658,8 +601,7 @@ mod tests {
                     decay_demand_into_avx512,
                     decay_hazard_into_avx512,
                     diffuse_avx512,
-                    diffuse_moore8_with_sums_avx512,
-                    sum_and_sumsq_avx512
+                    diffuse_moore8_with_sums_avx512
                 ));
             }
             if std::arch::is_x86_feature_detected!("avx2") {
@@ -670,8 +612,7 @@ mod tests {
                     decay_demand_into_avx2,
                     decay_hazard_into_avx2,
                     diffuse_avx2,
-                    diffuse_moore8_with_sums_avx2,
-                    sum_and_sumsq_avx2
+                    diffuse_moore8_with_sums_avx2
                 ));
             }
         }
@@ -682,8 +623,7 @@ mod tests {
             decay_demand_into_body,
             decay_hazard_into_body,
             diffuse_body,
-            diffuse_moore8_with_sums_body,
-            sum_and_sumsq_body
+            diffuse_moore8_with_sums_body
         );
         // Say which tiers were compared, so a host without them (where only the plain
         // loops run) is visible as such; CI runs this test in release too, where the
