@@ -412,7 +412,8 @@ fn diffuse_moore8_with_sums_body(v: &mut [f64], width: usize, d: f64, scratch: &
     let rows = scratch.rows(n, w);
     moore8_padded_row_sums(v, rows, w);
     let (keep, share) = moore8_weights(d);
-    sums::moore8_combine_with_sums(v, &rows[..n], &rows[w..w + n], &rows[2 * w..], keep, share)
+    let rows = sums::Rows { up: &rows[..n], mid: &rows[w..w + n], down: &rows[2 * w..] };
+    sums::moore8_combine_with_sums(v, rows, keep, share)
 }
 
 /// Horizontal 3-sums (or 2-sums without the centre) with wrap-around in x, as one flat

@@ -54,55 +54,12 @@ fn finish(s: [f64; LANES], q: [f64; LANES], rest: &[f64]) -> (f64, f64) {
     (sum, sumsq)
 }
 
-/// Lanes 0-7 in one register for the sums and one for the squares.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn sum_and_sumsq_avx512(v: &[f64]) -> (f64, f64) {
-    use std::arch::x86_64::*;
-    let chunks = v.chunks_exact(LANES);
-    let rest = chunks.remainder();
-    let (mut s, mut q) = (_mm512_setzero_pd(), _mm512_setzero_pd());
-    for c in chunks {
-        // SAFETY: `c` holds LANES = 8 f64; unaligned loads are allowed.
-        let x = unsafe { _mm512_loadu_pd(c.as_ptr()) };
-        s = _mm512_add_pd(s, x);
-        q = _mm512_add_pd(q, _mm512_mul_pd(x, x));
-    }
-    let (mut sl, mut ql) = ([0.0f64; LANES], [0.0f64; LANES]);
-    // SAFETY: each array holds 8 f64.
-    unsafe {
-        _mm512_storeu_pd(sl.as_mut_ptr(), s);
-        _mm512_storeu_pd(ql.as_mut_ptr(), q);
-    }
-    finish(sl, ql, rest)
-}
-
-/// Lanes 0-3 and 4-7 in two registers each for the sums and the squares.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn sum_and_sumsq_avx2(v: &[f64]) -> (f64, f64) {
-    use std::arch::x86_64::*;
-    let chunks = v.chunks_exact(LANES);
-    let rest = chunks.remainder();
-    let (mut s0, mut s1, mut q0, mut q1) =
-        (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
-    for c in chunks {
-        // SAFETY: `c` holds 8 f64: two loads of four.
-        let (x0, x1) = unsafe { (_mm256_loadu_pd(c.as_ptr()), _mm256_loadu_pd(c.as_ptr().add(4))) };
-        s0 = _mm256_add_pd(s0, x0);
-        s1 = _mm256_add_pd(s1, x1);
-        q0 = _mm256_add_pd(q0, _mm256_mul_pd(x0, x0));
-        q1 = _mm256_add_pd(q1, _mm256_mul_pd(x1, x1));
-    }
-    let (mut sl, mut ql) = ([0.0f64; LANES], [0.0f64; LANES]);
-    // SAFETY: each array holds 8 f64: two stores of four.
-    unsafe {
-        _mm256_storeu_pd(sl.as_mut_ptr(), s0);
-        _mm256_storeu_pd(sl.as_mut_ptr().add(4), s1);
-        _mm256_storeu_pd(ql.as_mut_ptr(), q0);
-        _mm256_storeu_pd(ql.as_mut_ptr().add(4), q1);
-    }
-    finish(sl, ql, rest)
+/// A field's row sums above (y - 1), at and below (y + 1) each patch, in its order.
+#[derive(Clone, Copy)]
+pub(super) struct Rows<'a> {
+    pub up: &'a [f64],
+    pub mid: &'a [f64],
+    pub down: &'a [f64],
 }
 
 /// moore8's last pass (SPEC 4.5), new = keep c + share (up + mid + down) from the row
@@ -110,131 +67,186 @@ unsafe fn sum_and_sumsq_avx2(v: &[f64]) -> (f64, f64) {
 /// the new field's sum and sum of squares taken in the same pass: the same bits as that
 /// pass followed by [`sum_and_sumsq`]. Here too the two chains of additions set the pace,
 /// and the combination runs in their shadow.
-pub(super) fn moore8_combine_with_sums(
-    v: &mut [f64],
-    up: &[f64],
-    mid: &[f64],
-    down: &[f64],
-    keep: f64,
-    share: f64,
-) -> (f64, f64) {
+pub(super) fn moore8_combine_with_sums(v: &mut [f64], rows: Rows<'_>, keep: f64, share: f64) -> (f64, f64) {
     let n = v.len();
-    let (up, mid, down) = (&up[..n], &mid[..n], &down[..n]);
+    let rows = Rows { up: &rows.up[..n], mid: &rows.mid[..n], down: &rows.down[..n] };
     #[cfg(target_arch = "x86_64")]
     {
         if super::has_avx512() {
             // SAFETY: the CPU has AVX-512F, checked just above; the rows hold n values.
-            return unsafe { moore8_combine_with_sums_avx512(v, up, mid, down, keep, share) };
+            return unsafe { moore8_combine_with_sums_avx512(v, rows, keep, share) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above; the rows hold n values.
-            return unsafe { moore8_combine_with_sums_avx2(v, up, mid, down, keep, share) };
+            return unsafe { moore8_combine_with_sums_avx2(v, rows, keep, share) };
         }
     }
-    moore8_combine_with_sums_plain(v, up, mid, down, keep, share)
+    moore8_combine_with_sums_plain(v, rows, keep, share)
 }
 
-fn moore8_combine_with_sums_plain(
-    v: &mut [f64],
-    up: &[f64],
-    mid: &[f64],
-    down: &[f64],
-    keep: f64,
-    share: f64,
-) -> (f64, f64) {
-    for (i, c) in v.iter_mut().enumerate() {
-        *c = super::moore8_combine(keep, share, *c, up[i], mid[i], down[i]);
-    }
+fn moore8_combine_with_sums_plain(v: &mut [f64], rows: Rows<'_>, keep: f64, share: f64) -> (f64, f64) {
+    combine_from(v, rows, keep, share, 0);
     sum_and_sumsq_plain(v)
 }
 
-/// The elements past the last full chunk of eight: combined one at a time, then summed
-/// in order after the lanes (as in [`finish`]).
+/// moore8's last pass one patch at a time, from patch `start` on.
 #[inline(always)]
-fn combine_rest(v: &mut [f64], up: &[f64], mid: &[f64], down: &[f64], keep: f64, share: f64, full: usize) {
-    for i in full..v.len() {
-        v[i] = super::moore8_combine(keep, share, v[i], up[i], mid[i], down[i]);
+fn combine_from(v: &mut [f64], rows: Rows<'_>, keep: f64, share: f64, start: usize) {
+    for (i, c) in v.iter_mut().enumerate().skip(start) {
+        *c = super::moore8_combine(keep, share, *c, rows.up[i], rows.mid[i], rows.down[i]);
     }
+}
+
+/// Eight f64 lanes in registers: one AVX-512 register, or two AVX2 ones. The methods are
+/// inlined into the functions compiled for that feature below, which alone call them.
+/// SAFETY (every method): the CPU has the feature; a pointer addresses eight f64.
+#[cfg(target_arch = "x86_64")]
+trait Lanes: Copy {
+    unsafe fn splat(x: f64) -> Self;
+    unsafe fn load(p: *const f64) -> Self;
+    unsafe fn store(self, p: *mut f64);
+    unsafe fn add(self, other: Self) -> Self;
+    unsafe fn mul(self, other: Self) -> Self;
+}
+
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Avx512(std::arch::x86_64::__m512d);
+
+#[cfg(target_arch = "x86_64")]
+impl Lanes for Avx512 {
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> Self {
+        unsafe { Avx512(std::arch::x86_64::_mm512_set1_pd(x)) }
+    }
+    #[inline(always)]
+    unsafe fn load(p: *const f64) -> Self {
+        unsafe { Avx512(std::arch::x86_64::_mm512_loadu_pd(p)) }
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f64) {
+        unsafe { std::arch::x86_64::_mm512_storeu_pd(p, self.0) }
+    }
+    #[inline(always)]
+    unsafe fn add(self, other: Self) -> Self {
+        unsafe { Avx512(std::arch::x86_64::_mm512_add_pd(self.0, other.0)) }
+    }
+    #[inline(always)]
+    unsafe fn mul(self, other: Self) -> Self {
+        unsafe { Avx512(std::arch::x86_64::_mm512_mul_pd(self.0, other.0)) }
+    }
+}
+
+/// Lanes 0-3 and 4-7.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Avx2([std::arch::x86_64::__m256d; 2]);
+
+#[cfg(target_arch = "x86_64")]
+impl Lanes for Avx2 {
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> Self {
+        unsafe { Avx2([std::arch::x86_64::_mm256_set1_pd(x); 2]) }
+    }
+    #[inline(always)]
+    unsafe fn load(p: *const f64) -> Self {
+        use std::arch::x86_64::_mm256_loadu_pd;
+        unsafe { Avx2([_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4))]) }
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f64) {
+        use std::arch::x86_64::_mm256_storeu_pd;
+        unsafe {
+            _mm256_storeu_pd(p, self.0[0]);
+            _mm256_storeu_pd(p.add(4), self.0[1]);
+        }
+    }
+    #[inline(always)]
+    unsafe fn add(self, other: Self) -> Self {
+        use std::arch::x86_64::_mm256_add_pd;
+        unsafe { Avx2([_mm256_add_pd(self.0[0], other.0[0]), _mm256_add_pd(self.0[1], other.0[1])]) }
+    }
+    #[inline(always)]
+    unsafe fn mul(self, other: Self) -> Self {
+        use std::arch::x86_64::_mm256_mul_pd;
+        unsafe { Avx2([_mm256_mul_pd(self.0[0], other.0[0]), _mm256_mul_pd(self.0[1], other.0[1])]) }
+    }
+}
+
+/// The lanes as an array, lane k at index k.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn to_array<L: Lanes>(x: L) -> [f64; LANES] {
+    let mut a = [0.0; LANES];
+    // SAFETY: `a` holds eight f64; the caller has the feature.
+    unsafe { x.store(a.as_mut_ptr()) };
+    a
+}
+
+/// [`sum_and_sumsq`] with the running sums in registers `L`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn sums_in<L: Lanes>(v: &[f64]) -> (f64, f64) {
+    let chunks = v.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    // SAFETY: the caller has L's feature; each chunk holds eight f64.
+    unsafe {
+        let (mut s, mut q) = (L::splat(0.0), L::splat(0.0));
+        for c in chunks {
+            let x = L::load(c.as_ptr());
+            s = s.add(x);
+            q = q.add(x.mul(x));
+        }
+        finish(to_array(s), to_array(q), rest)
+    }
+}
+
+/// [`moore8_combine_with_sums`] with the lanes in registers `L` (rows of v's length).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn combine_in<L: Lanes>(v: &mut [f64], rows: Rows<'_>, keep: f64, share: f64) -> (f64, f64) {
+    let full = v.len() / LANES * LANES;
+    // SAFETY: the caller has L's feature; i + 8 <= full <= the length of v and the rows.
+    let (s, q) = unsafe {
+        let (kv, sv) = (L::splat(keep), L::splat(share));
+        let (mut s, mut q) = (L::splat(0.0), L::splat(0.0));
+        for i in (0..full).step_by(LANES) {
+            // keep c + share ((up + mid) + down): moore8_combine's order.
+            let (up, mid, down) = (rows.up.as_ptr().add(i), rows.mid.as_ptr().add(i), rows.down.as_ptr().add(i));
+            let near = L::load(up).add(L::load(mid)).add(L::load(down));
+            let x = kv.mul(L::load(v.as_ptr().add(i))).add(sv.mul(near));
+            x.store(v.as_mut_ptr().add(i));
+            s = s.add(x);
+            q = q.add(x.mul(x));
+        }
+        (to_array(s), to_array(q))
+    };
+    combine_from(v, rows, keep, share, full);
+    finish(s, q, &v[full..])
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn moore8_combine_with_sums_avx512(
-    v: &mut [f64],
-    up: &[f64],
-    mid: &[f64],
-    down: &[f64],
-    keep: f64,
-    share: f64,
-) -> (f64, f64) {
-    use std::arch::x86_64::*;
-    let full = v.len() / LANES * LANES;
-    let (kv, sv) = (_mm512_set1_pd(keep), _mm512_set1_pd(share));
-    let (mut s, mut q) = (_mm512_setzero_pd(), _mm512_setzero_pd());
-    for i in (0..full).step_by(LANES) {
-        // SAFETY: i + 8 <= full <= the length of v and of each row.
-        unsafe {
-            let rows = _mm512_add_pd(
-                _mm512_add_pd(_mm512_loadu_pd(up.as_ptr().add(i)), _mm512_loadu_pd(mid.as_ptr().add(i))),
-                _mm512_loadu_pd(down.as_ptr().add(i)),
-            );
-            let x = _mm512_add_pd(_mm512_mul_pd(kv, _mm512_loadu_pd(v.as_ptr().add(i))), _mm512_mul_pd(sv, rows));
-            _mm512_storeu_pd(v.as_mut_ptr().add(i), x);
-            s = _mm512_add_pd(s, x);
-            q = _mm512_add_pd(q, _mm512_mul_pd(x, x));
-        }
-    }
-    combine_rest(v, up, mid, down, keep, share, full);
-    let (mut sl, mut ql) = ([0.0f64; LANES], [0.0f64; LANES]);
-    // SAFETY: each array holds 8 f64.
-    unsafe {
-        _mm512_storeu_pd(sl.as_mut_ptr(), s);
-        _mm512_storeu_pd(ql.as_mut_ptr(), q);
-    }
-    finish(sl, ql, &v[full..])
+unsafe fn sum_and_sumsq_avx512(v: &[f64]) -> (f64, f64) {
+    unsafe { sums_in::<Avx512>(v) }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn moore8_combine_with_sums_avx2(
-    v: &mut [f64],
-    up: &[f64],
-    mid: &[f64],
-    down: &[f64],
-    keep: f64,
-    share: f64,
-) -> (f64, f64) {
-    use std::arch::x86_64::*;
-    let full = v.len() / LANES * LANES;
-    let (kv, sv) = (_mm256_set1_pd(keep), _mm256_set1_pd(share));
-    let zero = _mm256_setzero_pd();
-    let (mut s, mut q) = ([zero; 2], [zero; 2]);
-    for i in (0..full).step_by(LANES) {
-        for h in 0..2 {
-            let j = i + 4 * h;
-            // SAFETY: j + 4 <= full <= the length of v and of each row.
-            unsafe {
-                let rows = _mm256_add_pd(
-                    _mm256_add_pd(_mm256_loadu_pd(up.as_ptr().add(j)), _mm256_loadu_pd(mid.as_ptr().add(j))),
-                    _mm256_loadu_pd(down.as_ptr().add(j)),
-                );
-                let x = _mm256_add_pd(_mm256_mul_pd(kv, _mm256_loadu_pd(v.as_ptr().add(j))), _mm256_mul_pd(sv, rows));
-                _mm256_storeu_pd(v.as_mut_ptr().add(j), x);
-                s[h] = _mm256_add_pd(s[h], x);
-                q[h] = _mm256_add_pd(q[h], _mm256_mul_pd(x, x));
-            }
-        }
-    }
-    combine_rest(v, up, mid, down, keep, share, full);
-    let (mut sl, mut ql) = ([0.0f64; LANES], [0.0f64; LANES]);
-    // SAFETY: each array holds 8 f64: two stores of four.
-    unsafe {
-        for h in 0..2 {
-            _mm256_storeu_pd(sl.as_mut_ptr().add(4 * h), s[h]);
-            _mm256_storeu_pd(ql.as_mut_ptr().add(4 * h), q[h]);
-        }
-    }
-    finish(sl, ql, &v[full..])
+unsafe fn sum_and_sumsq_avx2(v: &[f64]) -> (f64, f64) {
+    unsafe { sums_in::<Avx2>(v) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn moore8_combine_with_sums_avx512(v: &mut [f64], rows: Rows<'_>, keep: f64, share: f64) -> (f64, f64) {
+    unsafe { combine_in::<Avx512>(v, rows, keep, share) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn moore8_combine_with_sums_avx2(v: &mut [f64], rows: Rows<'_>, keep: f64, share: f64) -> (f64, f64) {
+    unsafe { combine_in::<Avx2>(v, rows, keep, share) }
 }
 
 #[cfg(test)]
@@ -285,7 +297,7 @@ mod tests {
     /// in every tier this CPU has: the field written and both sums.
     #[test]
     fn every_tier_combines_and_sums_the_same_bits() {
-        type Combine = unsafe fn(&mut [f64], &[f64], &[f64], &[f64], f64, f64) -> (f64, f64);
+        type Combine = unsafe fn(&mut [f64], Rows<'_>, f64, f64) -> (f64, f64);
         #[allow(unused_mut)]
         let mut tiers: Vec<(&str, Combine)> = vec![("dispatched", moore8_combine_with_sums)];
         #[cfg(target_arch = "x86_64")]
@@ -310,7 +322,7 @@ mod tests {
             for (name, f) in &tiers {
                 let mut v = start.clone();
                 // SAFETY: a tier is listed only where the CPU has its features.
-                let got = unsafe { f(&mut v, &up, &mid, &down, keep, share) };
+                let got = unsafe { f(&mut v, Rows { up: &up, mid: &mid, down: &down }, keep, share) };
                 assert_eq!(bits(&v), bits(&want_v), "{name}: field, n = {n}");
                 assert_eq!(
                     (got.0.to_bits(), got.1.to_bits()),
