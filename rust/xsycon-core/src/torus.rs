@@ -228,6 +228,24 @@ impl Torus {
         dx * dx + dy * dy
     }
 
+    /// The column indices of pxcor - 2 ..= pxcor + 2, wrapped (the world at least 5 wide).
+    #[inline]
+    pub fn columns5(&self, pxcor: i32) -> [usize; 5] {
+        let (c, n) = (pxcor - self.min_pxcor, self.width as i32);
+        // Written out: array::from_fn and array::map are not inlined here.
+        let w = |v| wrap_index(v, n);
+        [w(c - 2), w(c - 1), w(c), w(c + 1), w(c + 2)]
+    }
+
+    /// The first patch index of the rows of pycor - 2 ..= pycor + 2, wrapped (the world at
+    /// least 5 high).
+    #[inline]
+    pub fn rows5(&self, pycor: i32) -> [usize; 5] {
+        let (r, n) = (pycor - self.min_pycor, self.height as i32);
+        let w = |v| wrap_index(v, n) * self.width;
+        [w(r - 2), w(r - 1), w(r), w(r + 1), w(r + 2)]
+    }
+
     /// The distinct patch indices whose area can hold a point within `radius` of (x, y),
     /// or `None` when that box covers a whole axis (then the caller scans everything).
     pub fn patch_box(&self, x: f64, y: f64, radius: f64) -> Option<(i32, i32, i32, i32)> {

@@ -123,16 +123,22 @@ impl Fleet {
                     && lo_y >= py - 2
                     && hi_y <= py + 2 =>
             {
-                // Bit (dy + 2) * 5 + dx + 2 for the patch at offset (dx, dy).
-                let spread = |m: u32| (m & 7) | (m >> 3 & 7) << 5 | (m >> 6 & 7) << 10;
-                let corner = |ox: i32, oy: i32| spread(self.occupancy_of(&torus.block9[torus.index(px + ox, py + oy)]));
-                let occupied = corner(-1, -1) | corner(1, -1) << 2 | corner(-1, 1) << 10 | corner(1, 1) << 12;
+                // Bit (dy + 2) * 5 + dx + 2 for the patch at offset (dx, dy), read from the
+                // 25 list heads without a branch (the same occupancy the 3 x 3 blocks
+                // would give, with fewer loads and no table).
+                let (cols, rows) = (torus.columns5(px), torus.rows5(py));
+                let mut occupied = 0u32;
+                for (r, &base) in rows.iter().enumerate() {
+                    for (c, &col) in cols.iter().enumerate() {
+                        occupied |= ((self.patch_head[base + col] != NONE) as u32) << (5 * r + c);
+                    }
+                }
                 let columns = ((1u32 << (hi_x - lo_x + 1)) - 1) << (lo_x - px + 2);
-                let rows = (lo_y - py..=hi_y - py).fold(0u32, |m, dy| m | 1 << (5 * (dy + 2)));
-                let mut mask = occupied & (columns * rows);
+                let rows_in = (lo_y - py..=hi_y - py).fold(0u32, |m, dy| m | 1 << (5 * (dy + 2)));
+                let mut mask = occupied & (columns * rows_in);
                 while mask != 0 {
-                    let b = mask.trailing_zeros() as i32;
-                    if self.any_on_patch(torus.index(px + b % 5 - 2, py + b / 5 - 2), &mut check) {
+                    let b = mask.trailing_zeros() as usize;
+                    if self.any_on_patch(rows[b / 5] + cols[b % 5], &mut check) {
                         return true;
                     }
                     mask &= mask - 1;
