@@ -1,0 +1,195 @@
+//! The field kernels against straightforward versions of SPEC 4, and their SIMD tiers
+//! against the plain loops.
+
+use super::*;
+
+/// The fused diffusion and sums against diffusion, then sum_and_sumsq, bit for bit
+/// (widths whose field is and is not a multiple of the 8 running sums).
+#[test]
+fn diffusion_with_sums_is_diffusion_then_sums() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+    for (w, h) in [(33, 33), (3, 3), (8, 5), (17, 4), (129, 7)] {
+        let v: Vec<f64> = (0..w * h).map(|_| rng.random::<f64>() * 3.0).collect();
+        let (mut a, mut b) = (v.clone(), v);
+        let (mut sa, mut sb) = (DiffusionScratch::default(), DiffusionScratch::default());
+        for _ in 0..3 {
+            diffuse(&mut a, w, 0.37, Diffusion::Moore8, &mut sa);
+            let (sum, sumsq) = diffuse_moore8_with_sums(&mut b, w, 0.37, &mut sb);
+            let (want_sum, want_sumsq) = sum_and_sumsq(&a);
+            assert_eq!(
+                a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                b.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                "{w} x {h}"
+            );
+            assert_eq!((sum.to_bits(), sumsq.to_bits()), (want_sum.to_bits(), want_sumsq.to_bits()), "{w} x {h}");
+        }
+    }
+}
+
+/// Direct transcription of NetLogo's rule: every patch gives d v / k to each neighbour.
+fn reference(v: &[f64], t: &Torus, d: f64, kind: Diffusion) -> Vec<f64> {
+    let mut out: Vec<f64> = v.iter().map(|x| (1.0 - d) * x).collect();
+    let offsets: Vec<(i32, i32)> = match kind {
+        Diffusion::Moore8 => (-1..=1).flat_map(|a| (-1..=1).map(move |b| (a, b))).filter(|&o| o != (0, 0)).collect(),
+        Diffusion::Vonneumann4 => vec![(0, 1), (1, 0), (0, -1), (-1, 0)],
+    };
+    let k = offsets.len() as f64;
+    for (i, &vi) in v.iter().enumerate() {
+        let (px, py) = t.coords(i);
+        for &(dx, dy) in &offsets {
+            out[t.index(px + dx, py + dy)] += d * vi / k;
+        }
+    }
+    out
+}
+
+fn pseudo_random_field(n: usize) -> Vec<f64> {
+    (0..n).map(|i| ((i * 7919 + 13) % 101) as f64 / 7.0).collect()
+}
+
+#[test]
+fn diffusion_matches_give_away_rule_and_conserves_mass() {
+    for &(w, h) in &[(33usize, 33usize), (5, 3), (4, 6)] {
+        let t = Torus::new(w, h);
+        for kind in [Diffusion::Moore8, Diffusion::Vonneumann4] {
+            let v0 = pseudo_random_field(w * h);
+            let expect = reference(&v0, &t, 0.2, kind);
+            let mut v = v0.clone();
+            let mut s = DiffusionScratch::default();
+            diffuse(&mut v, w, 0.2, kind, &mut s);
+            let (sum, sumsq) = sum_and_sumsq(&v);
+            for (a, b) in v.iter().zip(&expect) {
+                assert!((a - b).abs() < 1e-12, "{kind:?} {w}x{h}: {a} vs {b}");
+            }
+            let mass0: f64 = v0.iter().sum();
+            assert!((sum - mass0).abs() < 1e-9 * mass0, "{kind:?}: mass {sum} vs {mass0}");
+            let sq: f64 = v.iter().map(|x| x * x).sum();
+            assert!((sumsq - sq).abs() < 1e-9 * sq);
+        }
+    }
+}
+
+#[test]
+fn point_source_spreads_by_the_stencil() {
+    let t = Torus::new(9, 9);
+    let mut s = DiffusionScratch::default();
+    let mut v = vec![0.0; 81];
+    v[t.index(0, 0)] = 8.0;
+    diffuse(&mut v, 9, 0.5, Diffusion::Moore8, &mut s);
+    assert!((v[t.index(0, 0)] - 4.0).abs() < 1e-12);
+    assert!((v[t.index(1, 1)] - 0.5).abs() < 1e-12);
+    assert!((v[t.index(-1, 0)] - 0.5).abs() < 1e-12);
+    let mut v = vec![0.0; 81];
+    v[t.index(0, 0)] = 8.0;
+    diffuse(&mut v, 9, 0.5, Diffusion::Vonneumann4, &mut s);
+    assert!((v[t.index(0, 1)] - 1.0).abs() < 1e-12);
+    assert_eq!(v[t.index(1, 1)], 0.0);
+}
+
+/// Every kernel tier this CPU has (AVX-512, AVX2) against the plain loops, bit for bit.
+#[test]
+fn simd_paths_are_bit_identical() {
+    type Tier = (&'static str, fn(&mut [f64], &mut [f64], &[bool], Diffusion, &mut DiffusionScratch) -> (f64, f64));
+    // One tick-like sequence of every kernel of a tier, on phi_de-like `a` and
+    // phi_hz-like `b`; returns sums that depend on every kernel's output.
+    macro_rules! tier {
+        ($name:expr, $dd:ident, $dh:ident, $ddi:ident, $dhi:ident, $diff:ident, $diffs:ident) => {
+            ($name, |a, b, blocked, kind, s| {
+                #[allow(unused_unsafe)]
+                // SAFETY: a tier is only listed where the CPU has its features.
+                unsafe {
+                    $dd(a, 0.98, 0.01);
+                    $dh(b, 0.99, blocked, 12.0);
+                    $diff(b, 33, 0.05, kind, s);
+                    let sums = if kind == Diffusion::Moore8 {
+                        $diffs(a, 33, 0.2, s)
+                    } else {
+                        $diff(a, 33, 0.2, kind, s);
+                        sum_and_sumsq(a)
+                    };
+                    let mut c = a.to_vec();
+                    $ddi(a, &mut c, 0.98, 0.01);
+                    $dhi(&c.clone(), &mut c, 0.99, blocked, 12.0);
+                    (sums.0 + sum_and_sumsq(&c).0, sums.1)
+                }
+            })
+        };
+    }
+    #[allow(unused_mut)]
+    let mut tiers: Vec<Tier> = Vec::new();
+    #[cfg(target_arch = "x86_64")]
+    {
+        if has_avx512() {
+            tiers.push(tier!(
+                "AVX-512",
+                decay_demand_avx512,
+                decay_hazard_avx512,
+                decay_demand_into_avx512,
+                decay_hazard_into_avx512,
+                diffuse_avx512,
+                diffuse_moore8_with_sums_avx512
+            ));
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            tiers.push(tier!(
+                "AVX2",
+                decay_demand_avx2,
+                decay_hazard_avx2,
+                decay_demand_into_avx2,
+                decay_hazard_into_avx2,
+                diffuse_avx2,
+                diffuse_moore8_with_sums_avx2
+            ));
+        }
+    }
+    let plain: Tier = tier!(
+        "plain loops",
+        decay_demand_body,
+        decay_hazard_body,
+        decay_demand_into_body,
+        decay_hazard_into_body,
+        diffuse_body,
+        diffuse_moore8_with_sums_body
+    );
+    // Say which tiers were compared, so a host without them (where only the plain
+    // loops run) is visible as such; CI runs this test in release too, where the
+    // optimised code is what the benchmarks measure.
+    let profile = if cfg!(debug_assertions) { "debug" } else { "release" };
+    let names: Vec<&str> = tiers.iter().map(|t| t.0).collect();
+    println!("fields: kernels {names:?} compared with the plain loops ({profile} build)");
+    let t = Torus::new(33, 33);
+    let blocked: Vec<bool> = (0..t.num_patches()).map(|i| i % 7 == 0).collect();
+    for kind in [Diffusion::Moore8, Diffusion::Vonneumann4] {
+        let run = |tier: &Tier| {
+            let (mut a, mut b) = (pseudo_random_field(t.num_patches()), pseudo_random_field(t.num_patches()));
+            let mut s = DiffusionScratch::default();
+            let sums: Vec<(u64, u64)> = (0..50)
+                .map(|_| {
+                    let (x, y) = (tier.1)(&mut a, &mut b, &blocked, kind, &mut s);
+                    (x.to_bits(), y.to_bits())
+                })
+                .collect();
+            (a.iter().chain(&b).map(|x| x.to_bits()).collect::<Vec<u64>>(), sums)
+        };
+        let want = run(&plain);
+        for tier in &tiers {
+            assert!(run(tier) == want, "{} differs from the plain loops with {kind:?}", tier.0);
+        }
+    }
+}
+
+#[test]
+fn decay_leak_floor_and_hazard_reseed() {
+    let mut v = [1.0, 0.005, 0.0];
+    decay_demand(&mut v, 0.98, 0.01);
+    assert!((v[0] - 0.97).abs() < 1e-15);
+    assert_eq!(&v[1..], &[0.0, 0.0], "the leak floors at zero");
+    let mut v = [1.0, 2.0];
+    decay_demand(&mut v, 0.5, 0.0);
+    assert_eq!(v, [0.5, 1.0]);
+    let mut h = [2.0, 2.0];
+    decay_hazard(&mut h, 0.99, &[false, true], 12.0);
+    assert!((h[0] - 1.98).abs() < 1e-15);
+    assert_eq!(h[1], 12.0);
+}
