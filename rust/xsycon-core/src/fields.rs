@@ -371,8 +371,8 @@ fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &
         Diffusion::Moore8 => {
             moore8_padded_row_sums(v, rows, w);
             let (keep, share) = moore8_weights(d);
-            let (up, mid, down) = (&rows[..n], &rows[w..w + n], &rows[2 * w..]);
-            for (((c, u), m), dn) in v.iter_mut().zip(up).zip(mid).zip(down) {
+            let r = padded_rows(rows, w, n);
+            for (((c, u), m), dn) in v.iter_mut().zip(r.up).zip(r.mid).zip(r.down) {
                 *c = moore8_combine(keep, share, *c, *u, *m, *dn);
             }
         }
@@ -412,8 +412,14 @@ fn diffuse_moore8_with_sums_body(v: &mut [f64], width: usize, d: f64, scratch: &
     let rows = scratch.rows(n, w);
     moore8_padded_row_sums(v, rows, w);
     let (keep, share) = moore8_weights(d);
-    let rows = sums::Rows { up: &rows[..n], mid: &rows[w..w + n], down: &rows[2 * w..] };
-    sums::moore8_combine_with_sums(v, rows, keep, share)
+    sums::moore8_combine_with_sums(v, padded_rows(rows, w, n), keep, share)
+}
+
+/// The row sums above, at and below each of the `n` patches in moore8's padded layout
+/// ([`DiffusionScratch::rows`]).
+#[inline(always)]
+fn padded_rows(rows: &[f64], w: usize, n: usize) -> sums::Rows<'_> {
+    sums::Rows { up: &rows[..n], mid: &rows[w..w + n], down: &rows[2 * w..2 * w + n] }
 }
 
 /// Horizontal 3-sums (or 2-sums without the centre) with wrap-around in x, as one flat

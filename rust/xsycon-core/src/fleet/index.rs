@@ -50,8 +50,6 @@ impl Fleet {
         self.patch_count[patch] += 1;
     }
 
-    /// Flip `patch`'s bit in the block masks of the nine patches whose 3 x 3 block
-    /// holds it: it is at offset k of the patch at the opposite offset 8 - k of it.
     /// Which patches of `block` (a 3 x 3 block of `Torus::block9`) hold a carrier, as bit
     /// k for `block[k]`. Read from the list heads without a branch: whether a patch is
     /// empty is a coin flip to the branch predictor, and the heads are in cache anyway.
