@@ -24,7 +24,11 @@ impl RunTask<'_> {
     }
 }
 
-/// Run tasks `0..count` (`task(i)` names run `i`) on `jobs` threads. `on_event(Some((i,
+/// The most worker threads [`run_parallel`] starts, whatever `jobs` asks.
+pub const MAX_THREADS: usize = 1024;
+
+/// Run tasks `0..count` (`task(i)` names run `i`) on `jobs` threads (at most `count` and
+/// [`MAX_THREADS`]). `on_event(Some((i,
 /// result)))` is called on the calling thread for each finished run, in completion
 /// order, and `on_event(None)` at least every 100 ms while waiting (for Ctrl-C checks).
 /// Returning `Break` stops new runs from starting; the function then returns
@@ -37,8 +41,11 @@ pub fn run_parallel<'a>(
     task: impl Fn(usize) -> RunTask<'a> + Sync,
     mut on_event: impl FnMut(Option<(usize, Result<Summary>)>) -> ControlFlow<()>,
 ) -> Result<()> {
+    // More threads than runs would only wait, and spawning them (a huge `--jobs`) held
+    // the calling thread for minutes before the first Ctrl-C check.
+    let threads = jobs.clamp(1, count.clamp(1, MAX_THREADS));
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.max(1))
+        .num_threads(threads)
         .build()
         .map_err(|e| Error::Setup(format!("thread pool: {e}")))?;
     let cancel = AtomicBool::new(false);
@@ -79,5 +86,30 @@ pub fn run_parallel<'a>(
         Err(Error::Interrupted)
     } else {
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A huge `jobs` starts no more threads than there are runs (asking rayon for
+    /// usize::MAX threads would never finish), with the same results as one thread.
+    #[test]
+    fn a_huge_job_count_runs_like_a_small_one() {
+        let config = Config { max_ticks: 50, ..Default::default() };
+        let task = |i: usize| RunTask { config: &config, seed: i as u64 };
+        let collect = |jobs: usize| {
+            let mut got = vec![None; 3];
+            run_parallel(3, jobs, task, |e| {
+                if let Some((i, r)) = e {
+                    got[i] = Some(r.unwrap().miss_rate.to_bits());
+                }
+                ControlFlow::Continue(())
+            })
+            .unwrap();
+            got
+        };
+        assert_eq!(collect(1), collect(usize::MAX));
     }
 }
