@@ -341,21 +341,38 @@ impl Fleet {
     /// Every carrier's greedy turn in this tick's order (SPEC 6.4, 7); in a large world
     /// (`prefetch`) each turn first prefetches what the coming turns will read.
     pub(crate) fn greedy_turns(&mut self, cx: &mut TurnContext<'_>, prefetch: bool) {
-        for k in 0..self.order.len() {
-            if prefetch {
-                self.prefetch_turn(k, cx);
+        if prefetch {
+            if self.failures.is_none() && self.battery.is_none() {
+                // SPEC 7.1's coverage bumps, all before the moves: each carrier's patch at
+                // its turn is its patch now (only its own turn moves it), and the counts
+                // do not depend on the order of the bumps. A turn then reads no table
+                // for it, one line fewer from memory (Fleet::begin_turn skips the bump).
+                cx.coverage.bump_each(cx.torus, &self.carrier_patch);
             }
-            let i = self.order[k] as usize;
-            self.greedy_turn(i, cx);
+            for k in 0..self.order.len() {
+                self.prefetch_turn(k, cx);
+                self.greedy_turn_in::<true>(self.order[k] as usize, cx);
+            }
+        } else {
+            for k in 0..self.order.len() {
+                self.greedy_turn_in::<false>(self.order[k] as usize, cx);
+            }
         }
     }
 
     /// The greedy X-SYCON controller's turn for carrier `i` (SPEC 7).
     pub(crate) fn greedy_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) {
-        if !self.begin_turn(i, cx) {
+        self.greedy_turn_in::<false>(i, cx);
+    }
+
+    /// [`Fleet::greedy_turn`], with the neighbourhoods computed instead of looked up if
+    /// `LARGE` (a large world: src/scale.rs); the same patches either way.
+    #[inline(always)]
+    fn greedy_turn_in<const LARGE: bool>(&mut self, i: usize, cx: &mut TurnContext<'_>) {
+        if !self.begin_turn::<LARGE>(i, cx) {
             return;
         }
-        if self.crowded(cx.torus, i, cx.cfg.separation_radius) {
+        if self.crowded_in::<LARGE>(cx.torus, i, cx.cfg.separation_radius) {
             self.sidestep(i, cx);
             return;
         }
@@ -364,7 +381,7 @@ impl Fleet {
         let mut best = f64::NEG_INFINITY;
         let mut choice = NONE;
         let mut ties = 0u32;
-        for q in cx.torus.neighbours4[here] {
+        for q in cx.torus.neighbours4_in::<LARGE>(here) {
             if cx.blocked[q as usize] {
                 continue;
             }
@@ -400,7 +417,7 @@ impl Fleet {
 
     /// A policy's action for carrier `i` at its turn.
     pub(crate) fn action_turn(&mut self, i: usize, action: Action, cx: &mut TurnContext<'_>) {
-        if !self.begin_turn(i, cx) {
+        if !self.begin_turn::<false>(i, cx) {
             return;
         }
         let here = self.carrier_patch[i] as usize;
@@ -421,13 +438,16 @@ impl Fleet {
     /// the scenario rules that take the turn away. Returns whether the carrier decides.
     /// A failed carrier does nothing (not even the coverage bump: it senses nothing);
     /// a slow carrier off its tick stays; a battery carrier may charge, go home or be
-    /// stranded instead.
+    /// stranded instead. In a large world (`LARGE`) without those rules the bumps were
+    /// made before the moves ([`Fleet::greedy_turns`]).
     #[inline(always)]
-    fn begin_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) -> bool {
+    fn begin_turn<const LARGE: bool>(&mut self, i: usize, cx: &mut TurnContext<'_>) -> bool {
         // Without those rules (the paper's model) the turn is only the bump, inlined into
         // every turn; the rules' checks stay out of line.
         if self.failures.is_none() && self.battery.is_none() {
-            cx.coverage.bump(self.carrier_patch[i] as usize);
+            if !LARGE {
+                cx.coverage.bump(self.carrier_patch[i] as usize);
+            }
             return true;
         }
         self.begin_scenario_turn(i, cx)

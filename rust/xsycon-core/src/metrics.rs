@@ -140,21 +140,37 @@ pub(crate) struct Tally {
 pub struct Coverage {
     pub(crate) counts: Vec<u64>,
     pub(crate) bin_of_patch: Vec<u16>,
+    /// The bin of each column, and of each row times COVERAGE_BINS: a patch's bin is the
+    /// sum (`bin_of_patch` is built from them).
+    bin_of_column: Vec<u16>,
+    bin_of_row: Vec<u16>,
 }
 
 impl Coverage {
     pub fn new(torus: &Torus) -> Coverage {
+        let bin = |i: usize, size: usize| {
+            let w = size as f64 / COVERAGE_BINS as f64;
+            ((i as f64 / w).floor() as i64).clamp(0, COVERAGE_BINS as i64 - 1) as u16
+        };
+        let bin_of_column: Vec<u16> = (0..torus.width).map(|x| bin(x, torus.width)).collect();
+        let bin_of_row: Vec<u16> = (0..torus.height).map(|y| bin(y, torus.height) * COVERAGE_BINS as u16).collect();
         let bin_of_patch = (0..torus.num_patches())
             .map(|i| {
-                let (px, py) = torus.coords(i);
-                let bin = |p: i32, min: i32, size: usize| {
-                    let w = size as f64 / COVERAGE_BINS as f64;
-                    (((p - min) as f64 / w).floor() as i64).clamp(0, COVERAGE_BINS as i64 - 1) as u16
-                };
-                bin(py, torus.min_pycor, torus.height) * COVERAGE_BINS as u16 + bin(px, torus.min_pxcor, torus.width)
+                let (x, y) = torus.column_row(i);
+                bin_of_row[y] + bin_of_column[x]
             })
             .collect();
-        Coverage { counts: vec![0; COVERAGE_BINS * COVERAGE_BINS], bin_of_patch }
+        Coverage { counts: vec![0; COVERAGE_BINS * COVERAGE_BINS], bin_of_patch, bin_of_column, bin_of_row }
+    }
+
+    /// One visit of each of `patches`: [`Coverage::bump`] for each, from the bins of the
+    /// columns and rows (a few kB, in cache) rather than the per-patch table, whose
+    /// lines a large world would fetch from memory.
+    pub fn bump_each(&mut self, torus: &Torus, patches: &[u32]) {
+        for &p in patches {
+            let (x, y) = torus.column_row(p as usize);
+            self.counts[(self.bin_of_row[y] + self.bin_of_column[x]) as usize] += 1;
+        }
     }
 
     /// One visit of `patch`.
@@ -285,6 +301,26 @@ impl Metrics {
             coverage_entropy: self.coverage.entropy(),
             field_mean: self.tally.field_mean_sum / samples,
             field_var: self.tally.field_var_sum / samples,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// bump_each (the bins of columns and rows) counts each patch where bump (the
+    /// per-patch table) does, on odd, even, narrow and large worlds.
+    #[test]
+    fn bump_each_is_bump_for_each_patch() {
+        for (w, h) in [(33, 33), (4, 6), (1, 7), (17, 3), (1025, 9)] {
+            let torus = Torus::new(w, h);
+            let patches: Vec<u32> = (0..torus.num_patches() as u32).chain([0, 5 % (w * h) as u32]).collect();
+            let (mut each, mut one) = (Coverage::new(&torus), Coverage::new(&torus));
+            each.bump_each(&torus, &patches);
+            patches.iter().for_each(|&p| one.bump(p as usize));
+            assert_eq!(each.counts, one.counts, "{w} x {h}");
+            assert!(one.counts.iter().any(|&c| c > 0));
         }
     }
 }

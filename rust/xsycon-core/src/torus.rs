@@ -139,17 +139,72 @@ impl Torus {
     /// (pxcor, pycor) of a patch index.
     #[inline]
     pub fn coords(&self, index: usize) -> (i32, i32) {
+        let (x, y) = self.column_row(index);
+        (x as i32 + self.min_pxcor, y as i32 + self.min_pycor)
+    }
+
+    /// The column and row of a patch index (index % width, index / width).
+    #[inline]
+    pub fn column_row(&self, index: usize) -> (usize, usize) {
         // index / width as the high half of index * ceil(2^64 / width), exact for every
         // 32-bit index (Lemire, Kaser and Kurz 2019, "Faster remainder by direct
         // computation"): a move's target patch is on the path of every move, and a
         // division is some 15 cycles. A width of 1 (reciprocal 0) is the exception.
-        let (y, x) = if index <= u32::MAX as usize && self.width > 1 {
+        if index <= u32::MAX as usize && self.width > 1 {
             let y = ((index as u128 * self.width_reciprocal as u128) >> 64) as usize;
-            (y, index - y * self.width)
+            (index - y * self.width, y)
         } else {
-            (index / self.width, index % self.width)
-        };
-        (x as i32 + self.min_pxcor, y as i32 + self.min_pycor)
+            (index % self.width, index / self.width)
+        }
+    }
+
+    /// `neighbours4[patch]`, computed: the same four indices (tested) without the table,
+    /// whose 16 bytes per patch a turn in a large world would fetch from memory.
+    #[inline]
+    pub fn neighbours4_of(&self, patch: usize) -> [u32; 4] {
+        let (p, w, n) = (patch, self.width, self.width * self.height);
+        let x = self.column_row(p).0;
+        let north = if p + w >= n { p + w - n } else { p + w };
+        let south = if p >= w { p - w } else { p + n - w };
+        let east = if x + 1 == w { p + 1 - w } else { p + 1 };
+        let west = if x == 0 { p + w - 1 } else { p - 1 };
+        [north as u32, east as u32, south as u32, west as u32]
+    }
+
+    /// `block9[patch]`, computed (as [`Torus::neighbours4_of`]; 36 bytes per patch saved).
+    #[inline]
+    pub fn block9_of(&self, patch: usize) -> [u32; 9] {
+        let (p, w, n) = (patch, self.width, self.width * self.height);
+        let x = self.column_row(p).0;
+        let south = if p >= w { p - w } else { p + n - w };
+        let north = if p + w >= n { p + w - n } else { p + w };
+        // Column offsets as wrapping additions: -1 (or +w - 1 at x = 0) and +1 (or 1 - w).
+        let left = if x == 0 { w - 1 } else { usize::MAX };
+        let right = if x + 1 == w { 1usize.wrapping_sub(w) } else { 1 };
+        let row = |r: usize| [r.wrapping_add(left) as u32, r as u32, r.wrapping_add(right) as u32];
+        let [a, b, c] = [row(south), row(p), row(north)];
+        [a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2]]
+    }
+
+    /// A patch's von Neumann neighbours from the table or, if `COMPUTED`, computed: in
+    /// cache the table is one load; in a large world its line would come from memory.
+    #[inline(always)]
+    pub fn neighbours4_in<const COMPUTED: bool>(&self, patch: usize) -> [u32; 4] {
+        if COMPUTED {
+            self.neighbours4_of(patch)
+        } else {
+            self.neighbours4[patch]
+        }
+    }
+
+    /// [`Torus::neighbours4_in`] for the 3 x 3 block.
+    #[inline(always)]
+    pub fn block9_in<const COMPUTED: bool>(&self, patch: usize) -> [u32; 9] {
+        if COMPUTED {
+            self.block9_of(patch)
+        } else {
+            self.block9[patch]
+        }
     }
 
     /// The patch a point belongs to: (round(x), round(y)) with .5 rounding up.
@@ -360,5 +415,19 @@ mod tests {
         let t = Torus::new(33, 33);
         let n = t.neighbours4[t.index(16, 16)];
         assert_eq!(n, [t.index(16, -16), t.index(-16, 16), t.index(16, 15), t.index(15, 16)].map(|i| i as u32));
+    }
+
+    /// The computed neighbourhoods are the tables' for every patch of small, odd, even,
+    /// one-wide and long worlds.
+    #[test]
+    fn computed_neighbourhoods_are_the_tables() {
+        let sizes = (1..=9).flat_map(|w| (1..=9).map(move |h| (w, h)));
+        for (w, h) in sizes.chain([(33, 33), (64, 3), (3, 64), (1025, 5), (257, 257)]) {
+            let t = Torus::new(w, h);
+            for p in 0..t.num_patches() {
+                assert_eq!(t.neighbours4_of(p), t.neighbours4[p], "neighbours4 of {p} on {w} x {h}");
+                assert_eq!(t.block9_of(p), t.block9[p], "block9 of {p} on {w} x {h}");
+            }
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! The large-world paths (prefetching turns, the two fields on two threads, the next
 //! tick's fields computed during the moves; src/scale.rs) give bit for bit the runs of the
 //! plain paths, on random small worlds with and without walls, wind, either stencil, the
-//! leak, the cap and beacons, whatever the thread count.
+//! leak, the cap, beacons and the turn's scenario rules, whatever the thread count.
 
 use proptest::prelude::*;
 use xsycon_core::{scale, Config, Simulation};
@@ -24,7 +24,11 @@ fn world() -> impl Strategy<Value = (toml::Table, u64)> {
     // SPEC 4's other options: the other stencil, the leak, the cap, and the sources of the
     // beacon rules (a demand's beacon firing at random, a placed beacon with a window).
     let sources = (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>());
-    (shape, sources).prop_map(|((w, h, c, hazard, wind, walls, seed), (vonneumann, leak, cap, beacons))| {
+    // The scenario rules of a carrier's turn (docs/scenarios.md): failures and slow
+    // carriers, batteries, imperfect sensing.
+    let turns = (any::<bool>(), any::<bool>(), any::<bool>());
+    (shape, sources, turns).prop_map(
+        |((w, h, c, hazard, wind, walls, seed), (vonneumann, leak, cap, beacons), (failures, battery, sensing))| {
         let mut t: toml::Table =
             format!("world_width = {w}\nworld_height = {h}\nhazard = {hazard}\nmax_ticks = 300\np_new_de = 0.1\n")
                 .parse()
@@ -55,6 +59,16 @@ fn world() -> impl Strategy<Value = (toml::Table, u64)> {
                 w as i32 / 2 - 1
             );
             t.insert("beacons".into(), toml::Value::Table(table.parse().unwrap()));
+        }
+        let mut table = |name: &str, text: &str| t.insert(name.into(), toml::Value::Table(text.parse().unwrap()));
+        if failures {
+            table("failures", "p_fail = 0.01\np_repair = 0.05\nspeed_classes = [{ share = 0.4, period = 2 }]");
+        }
+        if battery {
+            table("battery", "capacity = 40.0\nmove_cost = 1.0\nservice_cost = 0.5\ncharge_rate = 10.0\nreturn_below = 0.25\nstations = [[0, 0]]");
+        }
+        if sensing {
+            table("sensing", "noise = 0.3\ndropout = 0.2\nocclusion_hz = 4.0");
         }
         (t, seed)
     })

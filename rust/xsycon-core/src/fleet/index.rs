@@ -14,13 +14,37 @@ const PREFETCH_NEIGHBOURS: usize = 4;
 /// changes no value, so results are the same with and without it.
 #[inline(always)]
 fn prefetch<T>(v: &T) {
+    prefetch_address(v as *const T);
+}
+
+/// Prefetch the lines of `v[i - 1]` to `v[i + 1]` (a patch and its left and right
+/// neighbours: every third to eighth such triple crosses a line). Only addresses are
+/// formed, never read, so the ends may lie outside `v` (a prefetch never faults).
+#[inline(always)]
+fn prefetch_triple<T>(v: &[T], i: usize) {
+    let at = v.as_ptr().wrapping_add(i);
+    prefetch_address(at.wrapping_sub(1));
+    prefetch_address(at.wrapping_add(1));
+}
+
+/// Prefetch both lines a value of type T at `v` may span.
+#[inline(always)]
+fn prefetch_whole<T>(v: &T) {
+    let at = v as *const T as *const u8;
+    prefetch_address(at);
+    prefetch_address(at.wrapping_add(std::mem::size_of::<T>() - 1));
+}
+
+#[inline(always)]
+fn prefetch_address<T>(at: *const T) {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: prefetching reads nothing architecturally; `v` is a valid reference anyway.
+    // SAFETY: a prefetch reads nothing architecturally and never faults, whatever the
+    // address.
     unsafe {
-        std::arch::x86_64::_mm_prefetch(v as *const T as *const i8, std::arch::x86_64::_MM_HINT_T0)
+        std::arch::x86_64::_mm_prefetch(at as *const i8, std::arch::x86_64::_MM_HINT_T0)
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = v;
+    let _ = at;
 }
 
 /// For a radius below one patch: the columns and rows (bits 0, 1, 2 for offsets -1, 0, +1)
@@ -154,7 +178,7 @@ impl Fleet {
     pub(super) fn any_carrier_within(&self, torus: &Torus, x: f64, y: f64, radius: f64, exclude: u32) -> bool {
         match block_box(torus, x, y, radius) {
             Some((columns, rows)) => {
-                self.any_in_block(torus, torus.patch_of(x, y), columns, rows, x, y, radius * radius, exclude)
+                self.any_in_block::<false>(torus, torus.patch_of(x, y), columns, rows, x, y, radius * radius, exclude)
             }
             None => self.visit_within(torus, x, y, radius, |j| j != exclude),
         }
@@ -163,11 +187,17 @@ impl Fleet {
     /// Whether another carrier is within `radius` of carrier `i` (distance <=): SPEC 7.2's
     /// separation check, once per turn (its patch is known: no index to compute).
     pub fn crowded(&self, torus: &Torus, i: usize, radius: f64) -> bool {
+        self.crowded_in::<false>(torus, i, radius)
+    }
+
+    /// [`Fleet::crowded`], with the 3 x 3 block computed if `LARGE` (as the greedy turn).
+    #[inline(always)]
+    pub(super) fn crowded_in<const LARGE: bool>(&self, torus: &Torus, i: usize, radius: f64) -> bool {
         let c = &self.carriers[i];
         match block_box(torus, c.x, c.y, radius) {
             Some((columns, rows)) => {
                 let here = self.carrier_patch[i] as usize;
-                self.any_in_block(torus, here, columns, rows, c.x, c.y, radius * radius, i as u32)
+                self.any_in_block::<LARGE>(torus, here, columns, rows, c.x, c.y, radius * radius, i as u32)
             }
             None => self.any_carrier_within(torus, c.x, c.y, radius, i as u32),
         }
@@ -180,7 +210,7 @@ impl Fleet {
     /// not depend on the order of the visits).
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    fn any_in_block(
+    fn any_in_block<const LARGE: bool>(
         &self,
         torus: &Torus,
         here: usize,
@@ -198,7 +228,7 @@ impl Fleet {
         // Bit (dy + 1) * 3 + dx + 1 of the block mask is the patch at offset (dx, dy); the
         // rows' bits spread to 0, 3 and 6 make `columns * rows` the box's bits.
         let rows = (rows & 1) | (rows & 2) << 2 | (rows & 4) << 4;
-        let block = &torus.block9[here];
+        let block = &torus.block9_in::<LARGE>(here);
         let mut mask = self.occupancy_of(block) & (columns * rows);
         if mask & 1 << 4 != 0 && self.any_on_patch(here, close) {
             return true;
@@ -221,32 +251,37 @@ impl Fleet {
     pub(crate) fn prefetch_turn(&self, k: usize, cx: &TurnContext<'_>) {
         if let Some(&j) = self.order.get(k + PREFETCH_FAR) {
             prefetch(&self.carrier_patch[j as usize]);
-            prefetch(&self.carriers[j as usize]);
+            prefetch_whole(&self.carriers[j as usize]);
         }
         if let Some(&j) = self.order.get(k + PREFETCH_NEAR) {
             let p = self.carrier_patch[j as usize] as usize;
             let w = cx.torus.width;
             let n = self.patch_head.len();
             let rows = [if p >= w { p - w } else { p + n - w }, p, if p + w < n { p + w } else { p + w - n }];
+            // The separation check reads the heads of the 3 x 3 block; the greedy choice
+            // the von Neumann neighbours' counts, fields and blocked flags.
             for r in rows {
-                prefetch(&self.patch_head[r]);
+                prefetch_triple(&self.patch_head, r);
+            }
+            for r in [rows[0], rows[2]] {
                 prefetch(&self.patch_count[r]);
                 prefetch(&cx.phi_de[r]);
                 prefetch(&cx.phi_hz[r]);
                 prefetch(&cx.blocked[r]);
             }
-            prefetch(&cx.torus.neighbours4[p]);
-            prefetch(&cx.torus.block9[p]);
-            prefetch(&cx.coverage.bin_of_patch[p]);
+            prefetch_triple(&self.patch_count, p);
+            prefetch_triple(cx.phi_de, p);
+            prefetch_triple(cx.phi_hz, p);
+            prefetch_triple(cx.blocked, p);
         }
         // Then the carriers the separation check of turn k + PREFETCH_NEIGHBOURS will read:
         // the first on each patch of its 3 x 3 block (whose heads are cached by now).
         if let Some(&j) = self.order.get(k + PREFETCH_NEIGHBOURS) {
             let p = self.carrier_patch[j as usize] as usize;
-            for &q in &cx.torus.block9[p] {
+            for q in cx.torus.block9_of(p) {
                 let head = self.patch_head[q as usize];
                 if head != NONE {
-                    prefetch(&self.carriers[head as usize]);
+                    prefetch_whole(&self.carriers[head as usize]);
                     prefetch(&self.next_on_patch[head as usize]);
                 }
             }
