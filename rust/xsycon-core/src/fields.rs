@@ -91,6 +91,12 @@ simd_dispatch!(
     diffuse, diffuse_avx512, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
 );
 
+simd_dispatch!(
+    /// The greedy utility before its crowding and noise terms (SPEC 7.3), per patch:
+    /// `u = de - kappa hz`, the turn's own two operations in its order.
+    utility_into, utility_into_avx512, utility_into_avx2, utility_into_body, (de: &[f64], hz: &[f64], kappa: f64, u: &mut [f64])
+);
+
 /// The two fields (SPEC 1: phi_de and phi_hz on every patch, row-major) with the
 /// scratch their update reuses and the sums of phi_de the statistics read.
 #[derive(Debug, Clone)]
@@ -107,6 +113,11 @@ pub struct Fields {
     pub(crate) de_sums: (f64, f64),
     /// The next tick's update, computed during this tick's moves (large worlds).
     ahead: ahead::Ahead,
+    /// phi_de - kappa phi_hz of tick `utility_tick`, made with the look-ahead (large
+    /// worlds without `[sensing]`): what a greedy turn reads of both fields, in one
+    /// array, so a turn fetches half the lines of them from memory.
+    utility: AlignedBuf,
+    utility_tick: Option<u32>,
 }
 
 impl Fields {
@@ -121,6 +132,8 @@ impl Fields {
             prev_hz: Vec::new(),
             de_sums: (0.0, 0.0),
             ahead: ahead::Ahead::default(),
+            utility: AlignedBuf::default(),
+            utility_tick: None,
         }
     }
 
@@ -151,11 +164,17 @@ impl Fields {
     ) {
         let medium = Medium::at(cfg, torus, map, ticks);
         let computed_ahead = self.ahead.take(ticks);
+        self.utility_tick = None;
         if use_look_ahead && computed_ahead.hz {
             std::mem::swap(&mut self.hz, &mut self.ahead.hz);
             if computed_ahead.de {
                 self.ahead.add_sources(&mut self.de, torus.width, cfg, source_patches, write_sources);
                 std::mem::swap(&mut self.de, &mut self.ahead.de);
+                if computed_ahead.utility {
+                    self.ahead.utility_with_sources(&self.de, &self.hz, cfg.kappa);
+                    std::mem::swap(&mut self.utility, &mut self.ahead.utility);
+                    self.utility_tick = Some(ticks);
+                }
             } else {
                 // Its sums too are left to this tick's look-ahead.
                 update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources, false);
@@ -183,6 +202,12 @@ impl Fields {
         }
     }
 
+    /// phi_hz was written after this tick's update (a hazard event, SPEC 6.3b): the
+    /// utility made from it no longer holds.
+    pub(crate) fn hz_changed(&mut self) {
+        self.utility_tick = None;
+    }
+
     /// See [`crate::pages`].
     pub(crate) fn advise_huge_pages(&self) {
         for v in [&self.de, &self.hz] {
@@ -193,14 +218,15 @@ impl Fields {
     /// Split the fields into what this tick's moves read (phi_de, phi_hz) and the work of
     /// computing the next tick's update from them at the same time ([`LookAhead::run`],
     /// with the world, its walls and the blocked patches `hazard_sources`). Cheap: only
-    /// `run` does any work.
+    /// `run` does any work. Also phi_de - kappa phi_hz if it was made for tick `ticks`.
     pub(crate) fn look_ahead<'a>(
         &'a mut self,
         cfg: &'a Config,
         torus: &'a Torus,
         map: Option<&'a Map>,
         hazard_sources: &'a [bool],
-    ) -> (&'a [f64], &'a [f64], LookAhead<'a>) {
+        ticks: u32,
+    ) -> (&'a [f64], &'a [f64], Option<&'a [f64]>, LookAhead<'a>) {
         let work = LookAhead {
             cfg,
             torus,
@@ -214,7 +240,8 @@ impl Fields {
             prev_hz: &mut self.prev_hz,
             de_sums: &mut self.de_sums,
         };
-        (&self.de, &self.hz, work)
+        let utility = (self.utility_tick == Some(ticks)).then_some(&self.utility[..]);
+        (&self.de, &self.hz, utility, work)
     }
 }
 
@@ -310,6 +337,13 @@ fn decay_demand_body(v: &mut [f64], keep: f64, leak: f64) {
         v.iter_mut().for_each(|x| *x = decay_demand_one(*x, keep, leak));
     } else {
         v.iter_mut().for_each(|x| *x = decay_demand_one(*x, keep, 0.0));
+    }
+}
+
+#[inline(always)]
+fn utility_into_body(de: &[f64], hz: &[f64], kappa: f64, u: &mut [f64]) {
+    for ((u, &d), &h) in u.iter_mut().zip(de).zip(hz) {
+        *u = d - kappa * h;
     }
 }
 

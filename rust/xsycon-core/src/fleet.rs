@@ -114,6 +114,8 @@ pub(crate) struct TurnContext<'a> {
     pub rng: &'a mut SimRng,
     pub phi_de: &'a [f64],
     pub phi_hz: &'a [f64],
+    /// phi_de - kappa phi_hz, when the large-world look-ahead made it (fields/ahead.rs).
+    pub utility: Option<&'a [f64]>,
     pub blocked: &'a [bool],
     pub coverage: &'a mut Coverage,
     pub moves: &'a mut [u32],
@@ -381,16 +383,23 @@ impl Fleet {
         let mut best = f64::NEG_INFINITY;
         let mut choice = NONE;
         let mut ties = 0u32;
+        let utility = if LARGE { cx.utility } else { None };
         for q in cx.torus.neighbours4_in::<LARGE>(here) {
-            if cx.blocked[q as usize] {
+            let q_ = q as usize;
+            if cx.blocked[q_] {
                 continue;
             }
-            let (de, hz) = match &mut self.sensor {
-                None => (cx.phi_de[q as usize], cx.phi_hz[q as usize]),
-                Some((s, rng)) => s.sense(cx.phi_de[q as usize], cx.phi_hz[q as usize], rng),
+            // de - kappa hz, read from the utility the look-ahead made if there is one.
+            let field_part = match (&mut self.sensor, utility) {
+                (None, Some(u)) => u[q_],
+                (None, None) => cx.phi_de[q_] - kappa * cx.phi_hz[q_],
+                (Some((s, rng)), _) => {
+                    let (de, hz) = s.sense(cx.phi_de[q_], cx.phi_hz[q_], rng);
+                    de - kappa * hz
+                }
             };
             let jitter = if noise > 0.0 { cx.rng.random::<f64>() * noise } else { 0.0 };
-            let u = de - kappa * hz - crowd * self.patch_count[q as usize] as f64 + jitter;
+            let u = field_part - crowd * self.patch_count[q_] as f64 + jitter;
             // Which candidate leads is a coin flip to the branch predictor, so it is kept
             // by selects; only an exact tie (rare with tie noise) branches.
             if u == best {

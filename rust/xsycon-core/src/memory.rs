@@ -25,10 +25,12 @@ pub fn scenario_bytes_per_patch(cfg: &Config) -> u64 {
 
 /// Bytes per patch a large world adds (src/scale.rs): phi_hz's own diffusion scratch, for
 /// the two fields updated at once, and the next tick's phi_de and phi_hz computed during
-/// the moves (fields/ahead.rs), with phi_hz's own field before transport under walls or wind.
+/// the moves (fields/ahead.rs), with phi_hz's own field before transport under walls or
+/// wind; in a crowded world, phi_de - kappa phi_hz of this tick and the next.
 pub fn large_world_bytes_per_patch(cfg: &Config) -> u64 {
     if crate::scale::is_large(cfg.num_patches()) {
-        8 + 8 + 8 + (cfg.map.is_some() || cfg.wind.is_some()) as u64 * 8
+        let utility = crate::scale::utility_pays(cfg.num_patches(), cfg.num_carriers as usize) as u64 * 16;
+        8 + 8 + 8 + (cfg.map.is_some() || cfg.wind.is_some()) as u64 * 8 + utility
     } else {
         0
     }
@@ -98,7 +100,7 @@ mod tests {
 
     #[test]
     fn the_largest_world_of_the_scale_table_fits_easily() {
-        // 2049 x 2049 with 400,000 carriers: about 0.51 GB, far below this machine's 24 GB.
+        // 2049 x 2049 with 400,000 carriers: about 0.58 GB, far below this machine's 24 GB.
         let t: toml::Table =
             "world_width = 2049\nworld_height = 2049\nnum_carriers = 400000\nmax_active_des = 116000".parse().unwrap();
         let b = world_bytes(&Config::from_table(t).unwrap());

@@ -23,6 +23,16 @@ pub fn set_large_world_patches(num_patches: usize) {
     LARGE_WORLD_PATCHES.store(num_patches, Ordering::Relaxed);
 }
 
+/// Whether the large-world look-ahead also makes phi_de - kappa phi_hz for the turns
+/// (fields/ahead.rs): it saves each turn a line from memory but costs the second thread a
+/// pass over the fields, which pays when that thread waits for the moves: from about one
+/// carrier per 20 patches (at 1025 x 1025, 100,000 carriers +15% ticks/s, 25,600 -18%;
+/// docs/benchmarks.md "Scale"). Either way every value is the same.
+#[inline]
+pub fn utility_pays(num_patches: usize, num_carriers: usize) -> bool {
+    num_carriers.saturating_mul(20) >= num_patches
+}
+
 /// The current threshold.
 pub fn large_world_patches() -> usize {
     LARGE_WORLD_PATCHES.load(Ordering::Relaxed)

@@ -140,6 +140,7 @@ impl Simulation {
         }
         if self.rng.random::<f64>() < self.cfg.p_hazard_change {
             self.hazards.event(&self.cfg, &mut self.fields.hz, &mut self.rng, self.map.as_ref());
+            self.fields.hz_changed();
             if let Some(m) = &mut self.map {
                 m.refresh(&self.hazards.blocked);
             }
@@ -166,7 +167,8 @@ impl Simulation {
     /// while the turns read them (fields/ahead.rs).
     fn turn_parts(&mut self) -> (&mut Fleet, TurnContext<'_>, LookAhead<'_>) {
         let (map, hazards) = (self.map.as_ref(), &self.hazards.blocked);
-        let (phi_de, phi_hz, look_ahead) = self.fields.look_ahead(&self.cfg, &self.torus, map, hazards);
+        let (phi_de, phi_hz, utility, look_ahead) =
+            self.fields.look_ahead(&self.cfg, &self.torus, map, hazards, self.ticks);
         let cx = TurnContext {
             torus: &self.torus,
             ticks: self.ticks,
@@ -174,6 +176,7 @@ impl Simulation {
             rng: &mut self.rng,
             phi_de,
             phi_hz,
+            utility,
             blocked: map.map_or(hazards, |m| &m.obstructed),
             coverage: &mut self.metrics.coverage,
             moves: &mut self.metrics.credit.moves,

@@ -197,16 +197,6 @@ impl Torus {
         }
     }
 
-    /// [`Torus::neighbours4_in`] for the 3 x 3 block.
-    #[inline(always)]
-    pub fn block9_in<const COMPUTED: bool>(&self, patch: usize) -> [u32; 9] {
-        if COMPUTED {
-            self.block9_of(patch)
-        } else {
-            self.block9[patch]
-        }
-    }
-
     /// The patch a point belongs to: (round(x), round(y)) with .5 rounding up.
     #[inline]
     pub fn patch_of(&self, x: f64, y: f64) -> usize {

@@ -26,9 +26,15 @@ fn world() -> impl Strategy<Value = (toml::Table, u64)> {
     let sources = (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>());
     // The scenario rules of a carrier's turn (docs/scenarios.md): failures and slow
     // carriers, batteries, imperfect sensing.
-    let turns = (any::<bool>(), any::<bool>(), any::<bool>());
+    // And hazard events in half the ticks (SPEC's 2% gives a few per run): an event
+    // writes phi_hz after the field update.
+    let turns = (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>());
     (shape, sources, turns).prop_map(
-        |((w, h, c, hazard, wind, walls, seed), (vonneumann, leak, cap, beacons), (failures, battery, sensing))| {
+        |(
+            (w, h, c, hazard, wind, walls, seed),
+            (vonneumann, leak, cap, beacons),
+            (failures, battery, sensing, frequent_events),
+        )| {
         let mut t: toml::Table =
             format!("world_width = {w}\nworld_height = {h}\nhazard = {hazard}\nmax_ticks = 300\np_new_de = 0.1\n")
                 .parse()
@@ -59,6 +65,9 @@ fn world() -> impl Strategy<Value = (toml::Table, u64)> {
                 w as i32 / 2 - 1
             );
             t.insert("beacons".into(), toml::Value::Table(table.parse().unwrap()));
+        }
+        if frequent_events {
+            t.insert("p_hazard_change".into(), toml::Value::Float(0.5));
         }
         let mut table = |name: &str, text: &str| t.insert(name.into(), toml::Value::Table(text.parse().unwrap()));
         if failures {

@@ -10,17 +10,22 @@
 //! * this tick's sums of phi_de for the statistics (SPEC 9);
 //! * the next tick's phi_hz, in full;
 //! * the next tick's phi_de without its sources, decayed and diffused (plain transport
-//!   only: with walls or wind phi_de is updated as before, in the next tick).
+//!   only: with walls or wind phi_de is updated as before, in the next tick);
+//! * from those two, the next tick's phi_de - kappa phi_hz, the part of the greedy
+//!   utility the turns read (without `[sensing]`).
 //!
 //! The next tick's update swaps those in; for phi_de it decays the patches within two of a
-//! source in the old field, writes the sources there, and recomputes the diffusion on the
-//! patches within one of a source. Each value comes from the same expressions as the
-//! whole-field kernels (fields.rs) on the same inputs, so both fields are bit for bit those
-//! of the plain update (tests/scale_paths.rs moves the large-world threshold to check it).
+//! source in the old field, writes the sources there, and recomputes the diffusion (and
+//! the utility) on the patches within one of a source. Each value comes from the same
+//! expressions as the whole-field kernels (fields.rs) and the turn on the same inputs, so
+//! both fields are bit for bit those of the plain update, and the utility that of the
+//! turn's own arithmetic (tests/scale_paths.rs moves the large-world threshold to check
+//! it). A hazard event writes phi_hz after the update; the utility is then not used that
+//! tick (`Fields::hz_changed`).
 
 use super::{
     decay_demand_into, decay_demand_one, decay_hazard_into, diffuse, moore8_combine, moore8_weights, row3,
-    sum_and_sumsq, vonneumann4_combine, vonneumann4_sum, vonneumann4_weights, DiffusionScratch, Medium,
+    sum_and_sumsq, utility_into, vonneumann4_combine, vonneumann4_sum, vonneumann4_weights, DiffusionScratch, Medium,
 };
 use crate::config::{Config, Diffusion};
 use crate::map::Map;
@@ -37,6 +42,10 @@ pub(super) struct Ahead {
     pub(super) hz: AlignedBuf,
     /// The next phi_de without its sources.
     pub(super) de: AlignedBuf,
+    /// phi_de - kappa phi_hz of those two (if `has_utility`), made exact near the
+    /// sources by [`Ahead::utility_with_sources`].
+    has_utility: bool,
+    pub(super) utility: AlignedBuf,
     /// The patches within one (`near`) and two (`far`) of a source, reused.
     near: Vec<u32>,
     far: Vec<u32>,
@@ -46,13 +55,14 @@ pub(super) struct Ahead {
 pub(super) struct Computed {
     pub hz: bool,
     pub de: bool,
+    pub utility: bool,
 }
 
 impl Ahead {
     /// What was computed for tick `ticks`; forgotten either way (it is used at most once).
     pub(super) fn take(&mut self, ticks: u32) -> Computed {
         let ready = self.tick.take() == Some(ticks);
-        Computed { hz: ready, de: ready && self.has_de }
+        Computed { hz: ready, de: ready && self.has_de, utility: ready && self.has_de && self.has_utility }
     }
 
     /// phi_de's update from `before` (the field before it, which this overwrites near the
@@ -76,6 +86,18 @@ impl Ahead {
         write_sources(before);
         for &q in &self.near {
             self.de[q as usize] = diffused_at(before, q as usize, w, h, cfg.diff_de, cfg.diffusion);
+        }
+    }
+}
+
+impl Ahead {
+    /// The utility computed ahead, made that of `de` (the update with its sources, from
+    /// [`Ahead::add_sources`]) and `hz`: phi_de differs from the sourceless field only on
+    /// the patches `add_sources` recomputed, so only those are recomputed here.
+    pub(super) fn utility_with_sources(&mut self, de: &[f64], hz: &[f64], kappa: f64) {
+        for &q in &self.near {
+            let q = q as usize;
+            self.utility[q] = de[q] - kappa * hz[q];
         }
     }
 }
@@ -150,6 +172,13 @@ impl LookAhead<'_> {
             crate::pages::buffer_of_len(&mut a.de, n);
             decay_demand_into(self.de, &mut a.de, 1.0 - cfg.decay_de, cfg.leak_de);
             diffuse(&mut a.de, self.torus.width, cfg.diff_de, cfg.diffusion, self.scratch_de);
+        }
+        // With imperfect sensing a turn reads each field through its sensor instead.
+        let pays = crate::scale::utility_pays(n, cfg.num_carriers as usize);
+        a.has_utility = a.has_de && cfg.sensing.is_none() && pays;
+        if a.has_utility {
+            crate::pages::buffer_of_len(&mut a.utility, n);
+            utility_into(&a.de, &a.hz, cfg.kappa, &mut a.utility);
         }
         a.tick = Some(next_tick);
     }

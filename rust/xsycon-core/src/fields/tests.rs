@@ -193,3 +193,26 @@ fn decay_leak_floor_and_hazard_reseed() {
     assert!((h[0] - 1.98).abs() < 1e-15);
     assert_eq!(h[1], 12.0);
 }
+
+/// The utility kernel, in every tier the CPU has, is the turn's `de - kappa * hz` bit for
+/// bit (no fused multiply-add, no reordering), on values of every magnitude and sign.
+#[test]
+fn utility_kernel_is_the_turns_arithmetic() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+    let n = 1089 + 7;
+    let value = |rng: &mut rand_pcg::Pcg64| (rng.random::<f64>() - 0.3) * 10f64.powi(rng.random_range(-12..4));
+    let (de, hz): (Vec<f64>, Vec<f64>) = (0..n).map(|_| (value(&mut rng), value(&mut rng))).unzip();
+    for kappa in [1.2, 0.5, 0.0, 1.0 / 3.0] {
+        let want: Vec<u64> = de.iter().zip(&hz).map(|(&d, &h)| (d - kappa * h).to_bits()).collect();
+        let mut u = vec![0.0; n];
+        utility_into(&de, &hz, kappa, &mut u);
+        assert_eq!(u.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want, "dispatched, kappa {kappa}");
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { utility_into_avx2(&de, &hz, kappa, &mut u) };
+            assert_eq!(u.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want, "AVX2, kappa {kappa}");
+        }
+    }
+}

@@ -178,7 +178,8 @@ impl Fleet {
     pub(super) fn any_carrier_within(&self, torus: &Torus, x: f64, y: f64, radius: f64, exclude: u32) -> bool {
         match block_box(torus, x, y, radius) {
             Some((columns, rows)) => {
-                self.any_in_block::<false>(torus, torus.patch_of(x, y), columns, rows, x, y, radius * radius, exclude)
+                let here = torus.patch_of(x, y);
+                self.any_in_block(torus, here, &torus.block9[here], columns, rows, x, y, radius * radius, exclude)
             }
             None => self.visit_within(torus, x, y, radius, |j| j != exclude),
         }
@@ -197,7 +198,15 @@ impl Fleet {
         match block_box(torus, c.x, c.y, radius) {
             Some((columns, rows)) => {
                 let here = self.carrier_patch[i] as usize;
-                self.any_in_block::<LARGE>(torus, here, columns, rows, c.x, c.y, radius * radius, i as u32)
+                // The table's row by reference in cache; computed in a large world.
+                let computed;
+                let block = if LARGE {
+                    computed = torus.block9_of(here);
+                    &computed
+                } else {
+                    &torus.block9[here]
+                };
+                self.any_in_block(torus, here, block, columns, rows, c.x, c.y, radius * radius, i as u32)
             }
             None => self.any_carrier_within(torus, c.x, c.y, radius, i as u32),
         }
@@ -210,10 +219,11 @@ impl Fleet {
     /// not depend on the order of the visits).
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    fn any_in_block<const LARGE: bool>(
+    fn any_in_block(
         &self,
         torus: &Torus,
         here: usize,
+        block: &[u32; 9],
         columns: u32,
         rows: u32,
         x: f64,
@@ -228,7 +238,6 @@ impl Fleet {
         // Bit (dy + 1) * 3 + dx + 1 of the block mask is the patch at offset (dx, dy); the
         // rows' bits spread to 0, 3 and 6 make `columns * rows` the box's bits.
         let rows = (rows & 1) | (rows & 2) << 2 | (rows & 4) << 4;
-        let block = &torus.block9_in::<LARGE>(here);
         let mut mask = self.occupancy_of(block) & (columns * rows);
         if mask & 1 << 4 != 0 && self.any_on_patch(here, close) {
             return true;
@@ -259,20 +268,30 @@ impl Fleet {
             let n = self.patch_head.len();
             let rows = [if p >= w { p - w } else { p + n - w }, p, if p + w < n { p + w } else { p + w - n }];
             // The separation check reads the heads of the 3 x 3 block; the greedy choice
-            // the von Neumann neighbours' counts, fields and blocked flags.
+            // the von Neumann neighbours' counts, blocked flags and fields (or utility).
             for r in rows {
                 prefetch_triple(&self.patch_head, r);
             }
             for r in [rows[0], rows[2]] {
                 prefetch(&self.patch_count[r]);
-                prefetch(&cx.phi_de[r]);
-                prefetch(&cx.phi_hz[r]);
                 prefetch(&cx.blocked[r]);
             }
             prefetch_triple(&self.patch_count, p);
-            prefetch_triple(cx.phi_de, p);
-            prefetch_triple(cx.phi_hz, p);
             prefetch_triple(cx.blocked, p);
+            match cx.utility {
+                Some(u) => {
+                    prefetch(&u[rows[0]]);
+                    prefetch(&u[rows[2]]);
+                    prefetch_triple(u, p);
+                }
+                None => {
+                    for v in [cx.phi_de, cx.phi_hz] {
+                        prefetch(&v[rows[0]]);
+                        prefetch(&v[rows[2]]);
+                        prefetch_triple(v, p);
+                    }
+                }
+            }
         }
         // Then the carriers the separation check of turn k + PREFETCH_NEIGHBOURS will read:
         // the first on each patch of its 3 x 3 block (whose heads are cached by now).
