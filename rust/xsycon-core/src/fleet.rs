@@ -121,15 +121,25 @@ pub(crate) struct TurnContext<'a> {
     pub moves: &'a mut [u32],
 }
 
+/// A patch's entry in the spatial index: the head of the singly linked list of the
+/// carriers on it and their count, side by side (a turn reads both of the same patches:
+/// in a large world one line from memory instead of two).
+#[derive(Debug, Clone, Copy)]
+#[repr(C)]
+pub(crate) struct PatchSlot {
+    pub head: u32,
+    pub count: u32,
+}
+
 /// The carriers and their spatial index: per patch, the head of a singly linked list of
 /// the carriers on it, and the count of them.
 #[derive(Debug, Clone)]
 pub struct Fleet {
     pub(crate) carriers: Vec<Carrier>,
-    patch_head: Vec<u32>,
     next_on_patch: Vec<u32>,
     pub(crate) carrier_patch: Vec<u32>,
-    pub(crate) patch_count: Vec<u32>,
+    /// Per patch, the first carrier on it and the number of them.
+    pub(crate) patches: Vec<PatchSlot>,
     /// This tick's turn order (SPEC 6.4).
     pub(crate) order: Vec<u32>,
     turns: Turns,
@@ -214,10 +224,9 @@ impl Fleet {
             battery,
             sensor,
             carriers: Vec::with_capacity(c),
-            patch_head: vec![NONE; num_patches],
             next_on_patch: vec![NONE; c],
             carrier_patch: vec![NONE; c],
-            patch_count: vec![0; num_patches],
+            patches: vec![PatchSlot { head: NONE, count: 0 }; num_patches],
             order: (0..c as u32).collect(),
             turns: Turns {
                 sidestep_right: Turn::degrees(cfg.sidestep_deg),
@@ -269,8 +278,7 @@ impl Fleet {
     pub(crate) fn advise_huge_pages(&self) {
         use crate::pages::advise_huge;
         advise_huge(&self.carriers);
-        advise_huge(&self.patch_head);
-        advise_huge(&self.patch_count);
+        advise_huge(&self.patches);
         advise_huge(&self.next_on_patch);
         advise_huge(&self.carrier_patch);
         advise_huge(&self.order);
@@ -399,7 +407,7 @@ impl Fleet {
                 }
             };
             let jitter = if noise > 0.0 { cx.rng.random::<f64>() * noise } else { 0.0 };
-            let u = field_part - crowd * self.patch_count[q_] as f64 + jitter;
+            let u = field_part - crowd * self.patches[q_].count as f64 + jitter;
             // Which candidate leads is a coin flip to the branch predictor, so it is kept
             // by selects; only an exact tie (rare with tie noise) branches.
             if u == best {

@@ -450,9 +450,9 @@ impl Simulation {
     pub fn carrier_patch(&self, i: usize) -> usize {
         self.fleet.carrier_patch[i] as usize
     }
-    /// Number of carriers on each patch now.
-    pub fn patch_counts(&self) -> &[u32] {
-        &self.fleet.patch_count
+    /// Number of carriers on patch `p` now.
+    pub fn patch_count(&self, p: usize) -> u32 {
+        self.fleet.patches[p].count
     }
     pub fn demands(&self) -> &[Demand] {
         &self.demands.active

@@ -253,7 +253,7 @@ impl EnvWorld {
             de[p] = sim.phi_de()[p] as f32;
             hz[p] = sim.phi_hz()[p] as f32;
             bl[p] = sim.obstructed()[p] as u8 as f32;
-            cc[p] = sim.patch_counts()[p] as f32;
+            cc[p] = sim.patch_count(p) as f32;
         }
         for d in sim.demands() {
             rem[d.patch as usize] = (d.remaining / d.required_time as f64) as f32;
@@ -322,7 +322,7 @@ fn write_row(sim: &Simulation, i: usize, row: &mut [f32], scales: &ObservationSc
         row.fill(0.0);
         return;
     }
-    let (phi_de, phi_hz, blocked, counts) = (sim.phi_de(), sim.phi_hz(), sim.obstructed(), sim.patch_counts());
+    let (phi_de, phi_hz, blocked) = (sim.phi_de(), sim.phi_hz(), sim.obstructed());
     let torus = sim.torus();
     let here = sim.carrier_patch(i);
     let nb = torus.neighbours4[here];
@@ -336,7 +336,7 @@ fn write_row(sim: &Simulation, i: usize, row: &mut [f32], scales: &ObservationSc
             de = (de + n.sample(rng)).max(0.0);
             hz = (hz + n.sample(rng)).max(0.0);
         }
-        let others = counts[p] - (k == 0) as u32;
+        let others = sim.patch_count(p) - (k == 0) as u32;
         row[4 * k] = (de * scales.de) as f32;
         row[4 * k + 1] = (hz * scales.hz) as f32;
         row[4 * k + 2] = blocked[p] as u8 as f32;

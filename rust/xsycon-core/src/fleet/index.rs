@@ -68,10 +68,10 @@ fn block_box(torus: &Torus, x: f64, y: f64, radius: f64) -> Option<(u32, u32)> {
 
 impl Fleet {
     pub(crate) fn link(&mut self, carrier: usize, patch: usize) {
-        self.next_on_patch[carrier] = self.patch_head[patch];
-        self.patch_head[patch] = carrier as u32;
+        self.next_on_patch[carrier] = self.patches[patch].head;
+        self.patches[patch].head = carrier as u32;
         self.carrier_patch[carrier] = patch as u32;
-        self.patch_count[patch] += 1;
+        self.patches[patch].count += 1;
     }
 
     /// Which patches of `block` (a 3 x 3 block of `Torus::block9`) hold a carrier, as bit
@@ -81,14 +81,14 @@ impl Fleet {
     fn occupancy_of(&self, block: &[u32; 9]) -> u32 {
         let mut m = 0;
         for (k, &p) in block.iter().enumerate() {
-            m |= ((self.patch_head[p as usize] != NONE) as u32) << k;
+            m |= ((self.patches[p as usize].head != NONE) as u32) << k;
         }
         m
     }
 
     pub(crate) fn unlink(&mut self, carrier: usize) {
         let patch = self.carrier_patch[carrier] as usize;
-        let mut cur = self.patch_head[patch];
+        let mut cur = self.patches[patch].head;
         let mut prev = NONE;
         while cur != carrier as u32 {
             prev = cur;
@@ -96,17 +96,17 @@ impl Fleet {
         }
         let next = self.next_on_patch[carrier];
         if prev == NONE {
-            self.patch_head[patch] = next;
+            self.patches[patch].head = next;
         } else {
             self.next_on_patch[prev as usize] = next;
         }
-        self.patch_count[patch] -= 1;
+        self.patches[patch].count -= 1;
     }
 
     /// Visit the carriers on `patch` until `f` returns true; whether one did.
     #[inline]
     fn any_on_patch(&self, patch: usize, mut f: impl FnMut(u32) -> bool) -> bool {
-        let mut j = self.patch_head[patch];
+        let mut j = self.patches[patch].head;
         while j != NONE {
             if f(j) {
                 return true;
@@ -152,7 +152,7 @@ impl Fleet {
                 let mut occupied = 0u32;
                 for (r, &base) in rows.iter().enumerate() {
                     for (c, &col) in cols.iter().enumerate() {
-                        occupied |= ((self.patch_head[base + col] != NONE) as u32) << (5 * r + c);
+                        occupied |= ((self.patches[base + col].head != NONE) as u32) << (5 * r + c);
                     }
                 }
                 let columns = ((1u32 << (hi_x - lo_x + 1)) - 1) << (lo_x - px + 2);
@@ -265,18 +265,17 @@ impl Fleet {
         if let Some(&j) = self.order.get(k + PREFETCH_NEAR) {
             let p = self.carrier_patch[j as usize] as usize;
             let w = cx.torus.width;
-            let n = self.patch_head.len();
+            let n = self.patches.len();
             let rows = [if p >= w { p - w } else { p + n - w }, p, if p + w < n { p + w } else { p + w - n }];
             // The separation check reads the heads of the 3 x 3 block; the greedy choice
-            // the von Neumann neighbours' counts, blocked flags and fields (or utility).
+            // the von Neumann neighbours' counts (beside the heads), blocked flags and
+            // fields (or utility).
             for r in rows {
-                prefetch_triple(&self.patch_head, r);
+                prefetch_triple(&self.patches, r);
             }
             for r in [rows[0], rows[2]] {
-                prefetch(&self.patch_count[r]);
                 prefetch(&cx.blocked[r]);
             }
-            prefetch_triple(&self.patch_count, p);
             prefetch_triple(cx.blocked, p);
             match cx.utility {
                 Some(u) => {
@@ -298,7 +297,7 @@ impl Fleet {
         if let Some(&j) = self.order.get(k + PREFETCH_NEIGHBOURS) {
             let p = self.carrier_patch[j as usize] as usize;
             for q in cx.torus.block9_of(p) {
-                let head = self.patch_head[q as usize];
+                let head = self.patches[q as usize].head;
                 if head != NONE {
                     prefetch_whole(&self.carriers[head as usize]);
                     prefetch(&self.next_on_patch[head as usize]);
