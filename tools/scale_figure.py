@@ -3,7 +3,7 @@ paper's 33 x 33 world to 2049 x 2049 and 400,000 carriers.
 
     python tools/scale_figure.py [--out docs/img/scale.png]
 
-Runs `cargo bench --bench scale` (about 3 minutes), prints its table and draws it.
+Runs `cargo bench --bench scale` (about a minute with its build), prints its table and draws it.
 """
 
 from __future__ import annotations
@@ -53,7 +53,9 @@ def main() -> None:
         ylabel="ns per (cell + carrier) per tick",
         title="Cost per entity and tick, one simulation, built-in controller (2-core machine)",
     )
-    ax.legend(fontsize=7, loc="upper left")
+    # Room on the right for the largest world's labels, the legend beside the axes.
+    ax.set_xlim(right=max(r[0] ** 2 + r[1] for r in rows) * 4)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.text(0.01, 0.005, "python tools/scale_figure.py  (cargo bench --bench scale)", fontsize=6, color="gray")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=130, bbox_inches="tight")
