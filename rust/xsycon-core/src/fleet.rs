@@ -393,21 +393,22 @@ impl Fleet {
         let mut ties = 0u32;
         let utility = if LARGE { cx.utility } else { None };
         for q in cx.torus.neighbours4_in::<LARGE>(here) {
-            let q_ = q as usize;
-            if cx.blocked[q_] {
+            let patch = q as usize;
+            if cx.blocked[patch] {
                 continue;
             }
-            // de - kappa hz, read from the utility the look-ahead made if there is one.
+            // SPEC 7.3's phi_de - kappa phi_hz, read from the utility the look-ahead made
+            // (the same two operations) if there is one.
             let field_part = match (&mut self.sensor, utility) {
-                (None, Some(u)) => u[q_],
-                (None, None) => cx.phi_de[q_] - kappa * cx.phi_hz[q_],
+                (None, Some(u)) => u[patch],
+                (None, None) => cx.phi_de[patch] - kappa * cx.phi_hz[patch],
                 (Some((s, rng)), _) => {
-                    let (de, hz) = s.sense(cx.phi_de[q_], cx.phi_hz[q_], rng);
+                    let (de, hz) = s.sense(cx.phi_de[patch], cx.phi_hz[patch], rng);
                     de - kappa * hz
                 }
             };
             let jitter = if noise > 0.0 { cx.rng.random::<f64>() * noise } else { 0.0 };
-            let u = field_part - crowd * self.patches[q_].count as f64 + jitter;
+            let u = field_part - crowd * self.patches[patch].count as f64 + jitter;
             // Which candidate leads is a coin flip to the branch predictor, so it is kept
             // by selects; only an exact tie (rare with tie noise) branches.
             if u == best {
