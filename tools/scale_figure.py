@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -26,9 +27,17 @@ def main() -> None:
     p.add_argument("--out", default="docs/img/scale.png")
     args = p.parse_args()
     root = Path(__file__).resolve().parents[1]
-    out = subprocess.run(
-        ["cargo", "bench", "-q", "--bench", "scale"], cwd=root, capture_output=True, text=True, check=True
-    ).stdout
+    try:  # before the minute of benchmarking, so that a bad --out fails at once
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        sys.exit(f"scale_figure: cannot write --out {args.out}: {e.strerror or e}")
+    try:
+        out = subprocess.run(
+            ["cargo", "bench", "-q", "--bench", "scale"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout
+    except subprocess.CalledProcessError as e:
+        last = (e.stderr or "").strip().splitlines()[-1:] or [f"exit {e.returncode}"]
+        sys.exit(f"scale_figure: cargo bench --bench scale failed: {last[0]}")
     print(out)
     rows = [tuple(float(g) for g in m.groups()) for m in map(ROW.match, out.splitlines()) if m]
     base = float(re.search(r"C = 25: ([\d.]+) ns", out).group(1))
@@ -57,10 +66,16 @@ def main() -> None:
     ax.set_xlim(right=max(r[0] ** 2 + r[1] for r in rows) * 4)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.text(0.01, 0.005, "python tools/scale_figure.py  (cargo bench --bench scale)", fontsize=6, color="gray")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=130, bbox_inches="tight")
+    try:
+        fig.savefig(args.out, dpi=130, bbox_inches="tight")
+    except OSError as e:
+        sys.exit(f"scale_figure: cannot write --out {args.out}: {e.strerror or e}")
     print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:
+        # The benchmark runs in a child process, which gets the same Ctrl-C.
+        sys.exit("scale_figure: interrupted, no figure written")

@@ -352,7 +352,7 @@ impl Fleet {
     /// (`prefetch`) each turn first prefetches what the coming turns will read.
     pub(crate) fn greedy_turns(&mut self, cx: &mut TurnContext<'_>, prefetch: bool) {
         if prefetch {
-            if self.failures.is_none() && self.battery.is_none() {
+            if !self.has_turn_rules() {
                 // SPEC 7.1's coverage bumps, all before the moves: each carrier's patch at
                 // its turn is its patch now (only its own turn moves it), and the counts
                 // do not depend on the order of the bumps. A turn then reads no table
@@ -462,13 +462,20 @@ impl Fleet {
     fn begin_turn<const LARGE: bool>(&mut self, i: usize, cx: &mut TurnContext<'_>) -> bool {
         // Without those rules (the paper's model) the turn is only the bump, inlined into
         // every turn; the rules' checks stay out of line.
-        if self.failures.is_none() && self.battery.is_none() {
+        if !self.has_turn_rules() {
             if !LARGE {
                 cx.coverage.bump(self.carrier_patch[i] as usize);
             }
             return true;
         }
         self.begin_scenario_turn(i, cx)
+    }
+
+    /// Whether `[failures]` or `[battery]` can take a carrier's turn away (and then make
+    /// its coverage bump, [`Fleet::begin_scenario_turn`]).
+    #[inline(always)]
+    fn has_turn_rules(&self) -> bool {
+        self.failures.is_some() || self.battery.is_some()
     }
 
     /// [`Fleet::begin_turn`] with `[failures]` or `[battery]` on.

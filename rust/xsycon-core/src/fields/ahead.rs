@@ -42,8 +42,8 @@ pub(super) struct Ahead {
     pub(super) hz: AlignedBuf,
     /// The next phi_de without its sources.
     pub(super) de: AlignedBuf,
-    /// phi_de - kappa phi_hz of those two (if `has_utility`), made exact near the
-    /// sources by [`Ahead::utility_with_sources`].
+    /// phi_de - kappa phi_hz of those two (if `has_utility`, which implies `has_de`),
+    /// made exact near the sources by [`Ahead::utility_with_sources`].
     has_utility: bool,
     pub(super) utility: AlignedBuf,
     /// The patches within one (`near`) and two (`far`) of a source, reused.
@@ -62,7 +62,7 @@ impl Ahead {
     /// What was computed for tick `ticks`; forgotten either way (it is used at most once).
     pub(super) fn take(&mut self, ticks: u32) -> Computed {
         let ready = self.tick.take() == Some(ticks);
-        Computed { hz: ready, de: ready && self.has_de, utility: ready && self.has_de && self.has_utility }
+        Computed { hz: ready, de: ready && self.has_de, utility: ready && self.has_utility }
     }
 
     /// phi_de's update from `before` (the field before it, which this overwrites near the
@@ -88,9 +88,7 @@ impl Ahead {
             self.de[q as usize] = diffused_at(before, q as usize, w, h, cfg.diff_de, cfg.diffusion);
         }
     }
-}
 
-impl Ahead {
     /// The utility computed ahead, made that of `de` (the update with its sources, from
     /// [`Ahead::add_sources`]) and `hz`: phi_de differs from the sourceless field only on
     /// the patches `add_sources` recomputed, so only those are recomputed here.
