@@ -101,6 +101,7 @@ def train_rllib(
         raise ImportError("an [rllib] training config needs RLlib: pip install 'xsycon[rllib]'") from e
     from tqdm.auto import tqdm
 
+    from baselines.saving import interrupts_deferred
     from baselines.train import prepare_run
     from xsycon_env.progress import advance
     from xsycon_env.ray_sweep import connect
@@ -173,10 +174,15 @@ def train_rllib(
                     rows.append(row)
                     advance(bar, min(steps, total))
             except KeyboardInterrupt:
-                algo.save(str((out / "checkpoint_interrupted").resolve()))
+                try:
+                    with interrupts_deferred():
+                        algo.save(str((out / "checkpoint_interrupted").resolve()))
+                except KeyboardInterrupt:
+                    pass  # a second Ctrl-C while saving: held back until the checkpoint was whole
                 raise KeyboardInterrupt(f"saved the policy so far to {out / 'checkpoint_interrupted'}") from None
         checkpoint = out / "checkpoint"
-        algo.save(str(checkpoint.resolve()))
+        with interrupts_deferred():
+            algo.save(str(checkpoint.resolve()))
         algo.stop()
     finally:
         if started:

@@ -182,8 +182,8 @@ def run_study(path: str | Path, progress: bool = True) -> Path:
                 f"{d}: made by another version of arm {arm['name']!r} (its study_run.json differs from "
                 f"{study['path']}: budget, config or tables); remove the folder or choose another out_dir"
             )
-        if (d / "model.zip").exists():
-            continue
+        if made.exists() and (d / "model.zip").exists():
+            continue  # finished: study_run.json is written after the run's last file
         trained.add((arm["name"], str(seed)))
         print(f"study: run {i + 1}/{len(runs)}: {arm['name']}, seed {seed}, {study['budget']:,} agent-steps")
         try:

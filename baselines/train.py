@@ -173,9 +173,10 @@ def train(
     training config; with ``overrides``, laid over it, also ``overrides.json``),
     ``progress.csv`` and TensorBoard logs, and checkpoints."""
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.logger import configure
 
+    from baselines.saving import checkpoint_callback, save_model
     from xsycon_env.sb3 import XSyconVecEnv
     from xsycon_env.settings import SettingsDistribution
 
@@ -248,11 +249,7 @@ def train(
     callbacks = [bar]
     every = int(tr.get("checkpoint_every", 0))
     if every > 0:
-        callbacks.append(
-            CheckpointCallback(
-                save_freq=max(1, every // venv.num_envs), save_path=str(out / "checkpoints"), name_prefix="model"
-            )
-        )
+        callbacks.append(checkpoint_callback(max(1, every // venv.num_envs), out / "checkpoints"))
     t0 = time.perf_counter()
     interrupted = False
     try:
@@ -264,7 +261,10 @@ def train(
         model.logger.close()  # flushes and closes progress.csv and the TensorBoard writer
     seconds = time.perf_counter() - t0
     path = out / ("model_interrupted.zip" if interrupted else "model.zip")
-    model.save(path)
+    try:
+        save_model(model, path)
+    except KeyboardInterrupt:
+        interrupted = True  # a second Ctrl-C while saving: the file is whole all the same
     if interrupted:
         raise KeyboardInterrupt(
             f"stopped after {model.num_timesteps} agent-steps; the model so far is in {path}, "

@@ -66,12 +66,18 @@ def free_port() -> int:
 
 
 @pytest.fixture
-def cluster(tmp_path):
+def cluster(tmp_path, monkeypatch):
     """A Ray head node on 127.0.0.1 with 2 CPUs, in the foreground (`--block`) so that
-    the test owns its pid; stopped by that pid (its process group) at the end."""
+    the test owns its pid; stopped by that pid (its process group) at the end.
+
+    Ray 2.61 and later start clusters with token authentication: the cluster gets a
+    token of its own in RAY_AUTH_TOKEN, which the head, the test and the commands it
+    runs all inherit (the user's ~/.ray token file is neither read nor written)."""
+    import secrets
     import shutil
     import tempfile
 
+    monkeypatch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
     port = free_port()
     # A short folder: Ray's unix socket paths live under it (at most 107 characters).
     temp = tempfile.mkdtemp(prefix="xsr", dir="/tmp")
@@ -92,6 +98,9 @@ def cluster(tmp_path):
         stderr=subprocess.DEVNULL,
         start_new_session=True,
         executable=str(Path(sys.executable).with_name("ray")),
+        # Ray 2.61's head drains for 30 s on SIGTERM (for Serve replicas); a test cluster
+        # has nothing to drain.
+        env={**os.environ, "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"},
     )
     address = f"127.0.0.1:{port}"
     try:

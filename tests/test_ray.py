@@ -15,7 +15,7 @@ import pytest
 
 from tests.conftest import free_port
 
-pytest.importorskip("ray")
+RAY_VERSION = tuple(int(x) for x in pytest.importorskip("ray").__version__.split(".")[:2])
 pytestmark = pytest.mark.ray
 
 CLI = [sys.executable, "-m", "xsycon_env.cli"]
@@ -117,6 +117,20 @@ def test_a_killed_worker_is_retried_and_loses_nothing(cluster, tmp_path):
     address, head_pid = cluster
     spec = sweep_file(tmp_path, 3000, 8)
     out = tmp_path / "ray.csv"
+    if RAY_VERSION >= (2, 61):
+        # The cluster wants its token (conftest.cluster): a driver without one (no
+        # RAY_AUTH_TOKEN, a home with no ~/.ray/auth_token) is told in one line.
+        bare = {k: v for k, v in os.environ.items() if k != "RAY_AUTH_TOKEN"} | {"HOME": str(tmp_path)}
+        r = subprocess.run(
+            [*CLI, "sweep", str(spec), "--out", str(out), "--ray", address],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=bare,
+        )
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "no token" in lines[0], r.stderr
+        assert not out.exists()
     sweep = subprocess.Popen(
         [*CLI, "sweep", str(spec), "--out", str(out), "--ray", address],
         stdout=subprocess.PIPE,

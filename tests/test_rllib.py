@@ -28,11 +28,16 @@ def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 def test_rllib_trains_on_a_cluster_saves_and_evaluates(cluster, tmp_path):
     address, _ = cluster
     out = tmp_path / "run"
-    # The shipped config with 256-tick episodes, so that some end within the budget.
+    # The shipped config with 256-tick episodes, so that four end within the budget (1,024
+    # ticks of 25 carriers), and 5-tick services, so that each has a demand served and so a
+    # mean_latency: with the paper's 60-119 ticks, 24% of 256-tick episodes of an untrained
+    # (uniform) policy serve none; with 5 ticks none of 3,000 did (tolerance: under 1e-3 an
+    # episode, so under 1e-12 that all four of a route have no mean_latency).
     shipped = (ROOT / "configs" / "train" / "rllib_ppo.toml").read_text()
     base = (ROOT / "configs" / "paper.toml").resolve()
     config = tmp_path / "rllib.toml"
-    config.write_text(shipped.replace('base = "../paper.toml"', f'base = "{base}"\nmax_ticks = 256'))
+    short = "max_ticks = 256\nrequired_time_base = 5\nrequired_time_spread = 1"
+    config.write_text(shipped.replace('base = "../paper.toml"', f'base = "{base}"\n{short}'))
     r = cli("train", str(config), "--timesteps", "25600", "--out", str(out), "--ray", address, cwd=tmp_path)
     assert "model:" in r.stdout
     checkpoint = out / "checkpoint"

@@ -247,6 +247,15 @@ def test_ctrl_c_stops_a_study_and_keeps_the_model_so_far(tmp_path):
     assert "interrupted" in last and "the finished runs are kept" in last and "model_interrupted.zip" in last, last
     assert (tmp_path / "out" / "ppo" / "seed0" / "model_interrupted.zip").exists()
     assert not (tmp_path / "out" / "ppo" / "seed0" / "model.zip").exists()  # so a rerun trains it again
+    # Checkpoints are saved every 200 agent-steps here, dozens a second: the Ctrl-C may land in
+    # one. Each file left is whole (torch's zip, every member's CRC checked) and none partial.
+    import zipfile
+
+    saved = list((tmp_path / "out" / "ppo" / "seed0" / "checkpoints").iterdir())
+    assert saved and all(p.name.endswith("_steps.zip") for p in saved), saved
+    for p in saved:
+        with zipfile.ZipFile(p) as z:
+            assert z.testzip() is None, p
 
 
 @pytest.mark.parametrize(
@@ -292,3 +301,57 @@ def test_ctrl_c_while_evaluating_keeps_the_points_so_far(tmp_path):
     assert p.returncode == 130 and "checkpoints evaluated this time are kept in" in last, err
     kept = curves.read_text().count("\n") - 1
     assert 1 <= kept < 20 and f"{kept} of 20 checkpoints" in last, last  # 2 seeds x 10 points
+
+
+def _small_model():
+    from stable_baselines3 import PPO
+
+    from xsycon_env.sb3 import XSyconVecEnv
+
+    venv = XSyconVecEnv(xs.load_config(num_carriers=4, max_ticks=20), num_worlds=1, seed=0)
+    return PPO("MlpPolicy", venv, n_steps=8, batch_size=8, seed=0, policy_kwargs={"net_arch": [8]})
+
+
+def test_ctrl_c_during_a_save_finishes_the_file_then_stops(tmp_path, monkeypatch):
+    import os
+    import signal
+
+    import torch
+    from stable_baselines3 import PPO
+
+    from baselines.saving import save_model
+
+    model = _small_model()
+    real = torch.save
+
+    def save_hit_by_ctrl_c(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C arrives while the zip is being written
+        real(*args, **kwargs)
+
+    monkeypatch.setattr(torch, "save", save_hit_by_ctrl_c)
+    path = tmp_path / "model.zip"
+    with pytest.raises(KeyboardInterrupt):
+        save_model(model, path)
+    loaded = PPO.load(path, device="cpu")  # whole: torch's zip reader accepts it
+    for name, value in model.policy.state_dict().items():
+        np.testing.assert_array_equal(loaded.policy.state_dict()[name].numpy(), value.numpy())
+    assert [p.name for p in tmp_path.iterdir()] == ["model.zip"]  # no partial file left
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Ctrl-C is Ctrl-C again
+
+
+def test_a_failed_save_keeps_the_file_it_would_have_replaced(tmp_path, monkeypatch):
+    import torch
+
+    from baselines.saving import save_model
+
+    model = _small_model()
+    path = save_model(model, tmp_path / "model.zip")
+    before = path.read_bytes()
+
+    def save_that_breaks(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(torch, "save", save_that_breaks)
+    with pytest.raises(OSError, match="disk full"):
+        save_model(model, path)
+    assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["model.zip"]

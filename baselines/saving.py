@@ -1,0 +1,68 @@
+"""Saving models so that Ctrl-C never leaves a broken file.
+
+A Ctrl-C that lands inside ``torch.save`` aborts the zip being written: the file is left
+half-written and torch's writer, closed mid-record, replaces the KeyboardInterrupt with a
+RuntimeError (``unexpected pos``). So a model is written to a partial file beside its
+place with Ctrl-C held back, then renamed over it; the held-back Ctrl-C is raised once
+the file is whole.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+
+@contextlib.contextmanager
+def interrupts_deferred() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) back until the block ends, then raise KeyboardInterrupt.
+
+    Only the main thread can handle signals; elsewhere the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+def save_model(model: Any, path: str | Path) -> Path:
+    """``model.save`` (SB3) to ``path``, whole or not at all: written to a partial file
+    with Ctrl-C held back, flushed to disk, then renamed into place."""
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.partial")
+    with interrupts_deferred():
+        try:
+            with open(partial, "wb") as f:
+                model.save(f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(partial, path)
+        finally:
+            partial.unlink(missing_ok=True)
+    return path
+
+
+def checkpoint_callback(save_freq: int, save_path: Path, name_prefix: str = "model") -> Any:
+    """SB3's CheckpointCallback (``NAME_<steps>_steps.zip`` every ``save_freq`` calls),
+    each checkpoint saved by :func:`save_model`. Built by a function so that importing
+    this module does not import SB3."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    class Checkpoint(CheckpointCallback):
+        def _on_step(self) -> bool:
+            if self.n_calls % self.save_freq == 0:
+                save_model(self.model, self._checkpoint_path(extension="zip"))
+            return True
+
+    return Checkpoint(save_freq=save_freq, save_path=str(save_path), name_prefix=name_prefix)
