@@ -253,7 +253,9 @@ impl Fleet {
     }
 
     /// Before the `k`-th turn of this tick's order in a large world: prefetch the carrier
-    /// of turn k + PREFETCH_FAR and the neighbourhood of the carrier of turn
+    /// of turn k + PREFETCH_FAR (its patch, its state and its move counter, which a move
+    /// increments: 400 kB at 100,000 carriers, evicted from L2 between two turns of the
+    /// 16 carriers of a line) and the neighbourhood of the carrier of turn
     /// k + PREFETCH_NEAR (the rows above, at and below its patch in every per-patch array a
     /// turn reads). Those carriers have not moved yet, so the addresses are exact.
     #[inline]
@@ -261,6 +263,7 @@ impl Fleet {
         if let Some(&j) = self.order.get(k + PREFETCH_FAR) {
             prefetch(&self.carrier_patch[j as usize]);
             prefetch_whole(&self.carriers[j as usize]);
+            prefetch(&cx.moves[j as usize]);
         }
         if let Some(&j) = self.order.get(k + PREFETCH_NEAR) {
             let p = self.carrier_patch[j as usize] as usize;
