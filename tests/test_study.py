@@ -236,7 +236,13 @@ def test_ctrl_c_stops_a_study_and_keeps_the_model_so_far(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(12)  # imports and the first rollouts of run 1 (100M agent-steps: hours)
+    # Ctrl-C once run 1 (100M agent-steps: hours) is training: its first checkpoint is
+    # saved (every 200 agent-steps here), then a second more of rollouts and saves.
+    checkpoints = tmp_path / "out" / "ppo" / "seed0" / "checkpoints"
+    deadline = time.monotonic() + 120
+    while not any(checkpoints.glob("*_steps.zip")) and time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.2)
+    time.sleep(1.0)
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
