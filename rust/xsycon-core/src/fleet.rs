@@ -359,30 +359,32 @@ impl Fleet {
                 // for it, one line fewer from memory (Fleet::begin_turn skips the bump).
                 cx.coverage.bump_each(cx.torus, &self.carrier_patch);
             }
+            let mut blocks = index::BlocksAhead::new(cx.torus, self);
             for k in 0..self.order.len() {
-                self.prefetch_turn(k, cx);
-                self.greedy_turn_in::<true>(self.order[k] as usize, cx);
+                self.prefetch_turn(k, cx, &mut blocks);
+                self.greedy_turn_in::<true>(self.order[k] as usize, cx, Some(blocks.of(k)));
             }
         } else {
             for k in 0..self.order.len() {
-                self.greedy_turn_in::<false>(self.order[k] as usize, cx);
+                self.greedy_turn_in::<false>(self.order[k] as usize, cx, None);
             }
         }
     }
 
     /// The greedy X-SYCON controller's turn for carrier `i` (SPEC 7).
     pub(crate) fn greedy_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) {
-        self.greedy_turn_in::<false>(i, cx);
+        self.greedy_turn_in::<false>(i, cx, None);
     }
 
-    /// [`Fleet::greedy_turn`], with the neighbourhoods computed instead of looked up if
-    /// `LARGE` (a large world: src/scale.rs); the same patches either way.
+    /// [`Fleet::greedy_turn`] in a large world if `LARGE` (src/scale.rs), with the
+    /// carrier's 3 x 3 block computed ahead (`block`) instead of looked up: its von Neumann
+    /// neighbours are four of the block's patches, so the same patches either way.
     #[inline(always)]
-    fn greedy_turn_in<const LARGE: bool>(&mut self, i: usize, cx: &mut TurnContext<'_>) {
+    fn greedy_turn_in<const LARGE: bool>(&mut self, i: usize, cx: &mut TurnContext<'_>, block: Option<&[u32; 9]>) {
         if !self.begin_turn::<LARGE>(i, cx) {
             return;
         }
-        if self.crowded_in::<LARGE>(cx.torus, i, cx.cfg.separation_radius) {
+        if self.crowded_in(cx.torus, i, cx.cfg.separation_radius, block) {
             self.sidestep(i, cx);
             return;
         }
@@ -392,7 +394,12 @@ impl Fleet {
         let mut choice = NONE;
         let mut ties = 0u32;
         let utility = if LARGE { cx.utility } else { None };
-        for q in cx.torus.neighbours4_in::<LARGE>(here) {
+        // North, east, south, west: rows y + 1, y, y - 1 of the block (Torus::block9_of).
+        let neighbours = match block {
+            Some(b) => [b[7], b[5], b[1], b[3]],
+            None => cx.torus.neighbours4[here],
+        };
+        for q in neighbours {
             let patch = q as usize;
             if cx.blocked[patch] {
                 continue;

@@ -158,20 +158,10 @@ impl Torus {
         }
     }
 
-    /// `neighbours4[patch]`, computed: the same four indices (tested) without the table,
-    /// whose 16 bytes per patch a turn in a large world would fetch from memory.
-    #[inline]
-    pub fn neighbours4_of(&self, patch: usize) -> [u32; 4] {
-        let (p, w, n) = (patch, self.width, self.width * self.height);
-        let x = self.column_row(p).0;
-        let north = if p + w >= n { p + w - n } else { p + w };
-        let south = if p >= w { p - w } else { p + n - w };
-        let east = if x + 1 == w { p + 1 - w } else { p + 1 };
-        let west = if x == 0 { p + w - 1 } else { p - 1 };
-        [north as u32, east as u32, south as u32, west as u32]
-    }
-
-    /// `block9[patch]`, computed (as [`Torus::neighbours4_of`]; 36 bytes per patch saved).
+    /// `block9[patch]`, computed: the same nine indices (tested) without the table, whose
+    /// 36 bytes per patch a turn in a large world would fetch from memory. Its entries 7,
+    /// 5, 1 and 3 are the von Neumann neighbours, `neighbours4[patch]`'s north, east,
+    /// south and west.
     #[inline]
     pub fn block9_of(&self, patch: usize) -> [u32; 9] {
         let (p, w, n) = (patch, self.width, self.width * self.height);
@@ -184,17 +174,6 @@ impl Torus {
         let row = |r: usize| [r.wrapping_add(left) as u32, r as u32, r.wrapping_add(right) as u32];
         let [a, b, c] = [row(south), row(p), row(north)];
         [a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2]]
-    }
-
-    /// A patch's von Neumann neighbours from the table or, if `COMPUTED`, computed: in
-    /// cache the table is one load; in a large world its line would come from memory.
-    #[inline(always)]
-    pub fn neighbours4_in<const COMPUTED: bool>(&self, patch: usize) -> [u32; 4] {
-        if COMPUTED {
-            self.neighbours4_of(patch)
-        } else {
-            self.neighbours4[patch]
-        }
     }
 
     /// The patch a point belongs to: (round(x), round(y)) with .5 rounding up.
@@ -415,8 +394,9 @@ mod tests {
         for (w, h) in sizes.chain([(33, 33), (64, 3), (3, 64), (1025, 5), (257, 257)]) {
             let t = Torus::new(w, h);
             for p in 0..t.num_patches() {
-                assert_eq!(t.neighbours4_of(p), t.neighbours4[p], "neighbours4 of {p} on {w} x {h}");
-                assert_eq!(t.block9_of(p), t.block9[p], "block9 of {p} on {w} x {h}");
+                let b = t.block9_of(p);
+                assert_eq!(b, t.block9[p], "block9 of {p} on {w} x {h}");
+                assert_eq!([b[7], b[5], b[1], b[3]], t.neighbours4[p], "neighbours4 of {p} on {w} x {h}");
             }
         }
     }

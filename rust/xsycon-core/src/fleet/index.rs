@@ -188,24 +188,18 @@ impl Fleet {
     /// Whether another carrier is within `radius` of carrier `i` (distance <=): SPEC 7.2's
     /// separation check, once per turn (its patch is known: no index to compute).
     pub fn crowded(&self, torus: &Torus, i: usize, radius: f64) -> bool {
-        self.crowded_in::<false>(torus, i, radius)
+        self.crowded_in(torus, i, radius, None)
     }
 
-    /// [`Fleet::crowded`], with the 3 x 3 block computed if `LARGE` (as the greedy turn).
+    /// [`Fleet::crowded`], with the carrier's 3 x 3 block as computed ahead (a large
+    /// world's turn, [`Fleet::greedy_turns`]) or, without it, from the table.
     #[inline(always)]
-    pub(super) fn crowded_in<const LARGE: bool>(&self, torus: &Torus, i: usize, radius: f64) -> bool {
+    pub(super) fn crowded_in(&self, torus: &Torus, i: usize, radius: f64, block: Option<&[u32; 9]>) -> bool {
         let c = &self.carriers[i];
         match block_box(torus, c.x, c.y, radius) {
             Some((columns, rows)) => {
                 let here = self.carrier_patch[i] as usize;
-                // The table's row by reference in cache; computed in a large world.
-                let computed;
-                let block = if LARGE {
-                    computed = torus.block9_of(here);
-                    &computed
-                } else {
-                    &torus.block9[here]
-                };
+                let block = block.unwrap_or(&torus.block9[here]);
                 self.any_in_block(torus, here, block, columns, rows, c.x, c.y, radius * radius, i as u32)
             }
             None => self.any_carrier_within(torus, c.x, c.y, radius, i as u32),
@@ -259,7 +253,7 @@ impl Fleet {
     /// k + PREFETCH_NEAR (the rows above, at and below its patch in every per-patch array a
     /// turn reads). Those carriers have not moved yet, so the addresses are exact.
     #[inline]
-    pub(crate) fn prefetch_turn(&self, k: usize, cx: &TurnContext<'_>) {
+    pub(crate) fn prefetch_turn(&self, k: usize, cx: &TurnContext<'_>, blocks: &mut BlocksAhead) {
         if let Some(&j) = self.order.get(k + PREFETCH_FAR) {
             prefetch(&self.carrier_patch[j as usize]);
             prefetch_whole(&self.carriers[j as usize]);
@@ -298,8 +292,8 @@ impl Fleet {
         // Then the carriers the separation check of turn k + PREFETCH_NEIGHBOURS will read:
         // the first on each patch of its 3 x 3 block (whose heads are cached by now).
         if let Some(&j) = self.order.get(k + PREFETCH_NEIGHBOURS) {
-            let p = self.carrier_patch[j as usize] as usize;
-            for q in cx.torus.block9_of(p) {
+            let block = blocks.compute(k + PREFETCH_NEIGHBOURS, cx.torus, self.carrier_patch[j as usize]);
+            for &q in block {
                 let head = self.patches[q as usize].head;
                 if head != NONE {
                     prefetch_whole(&self.carriers[head as usize]);
@@ -307,6 +301,39 @@ impl Fleet {
                 }
             }
         }
+    }
+}
+
+/// The 3 x 3 blocks (`Torus::block9_of`) of the carriers of the next turns, computed once
+/// for a turn's prefetch and kept for the turn itself: the carrier of turn k does not move
+/// before its turn (only its own turn moves it), so its block is still its block then.
+pub(crate) struct BlocksAhead([[u32; 9]; BlocksAhead::RING]);
+
+impl BlocksAhead {
+    /// Turns k .. k + PREFETCH_NEIGHBOURS are held at once.
+    const RING: usize = (PREFETCH_NEIGHBOURS + 1).next_power_of_two();
+
+    /// The blocks of the carriers of the first turns, before any prefetch made them.
+    pub(crate) fn new(torus: &Torus, fleet: &Fleet) -> BlocksAhead {
+        let mut blocks = BlocksAhead([[0; 9]; Self::RING]);
+        for (k, &j) in fleet.order.iter().take(PREFETCH_NEIGHBOURS).enumerate() {
+            blocks.compute(k, torus, fleet.carrier_patch[j as usize]);
+        }
+        blocks
+    }
+
+    /// Compute and keep the block of `patch`, that of turn `k`'s carrier.
+    #[inline(always)]
+    fn compute(&mut self, k: usize, torus: &Torus, patch: u32) -> &[u32; 9] {
+        let slot = &mut self.0[k % Self::RING];
+        *slot = torus.block9_of(patch as usize);
+        slot
+    }
+
+    /// The block of turn `k`'s carrier.
+    #[inline(always)]
+    pub(crate) fn of(&self, k: usize) -> &[u32; 9] {
+        &self.0[k % Self::RING]
     }
 }
 
