@@ -6,28 +6,15 @@
 //! p_new_de and max_active_des scale with the area (p_new_de capped at 1, SPEC's one
 //! arrival per tick). `cargo bench --bench scale -- 1025` runs the sizes whose world
 //! side matches; `XSYCON_THREADS` sets the core's thread count (default: all cores).
-use std::time::Instant;
-use xsycon_core::{Config, Simulation};
+mod common;
 
-fn config(side: u32, carriers: u32) -> Config {
-    let area = (side * side) as f64 / (33.0 * 33.0);
-    Config {
-        world_width: side,
-        world_height: side,
-        num_carriers: carriers,
-        hazard: 0.15,
-        kappa: 1.2,
-        p_new_de: (0.03 * area).min(1.0),
-        max_active_des: (30.0 * area).round() as u32,
-        de_quota: 0,
-        max_ticks: u32::MAX,
-        ..Default::default()
-    }
-}
+use common::scale_config;
+use std::time::Instant;
+use xsycon_core::Simulation;
 
 /// Best-of-3 seconds per tick over `ticks` ticks, after `warm` ticks of warm-up.
 fn seconds_per_tick(side: u32, carriers: u32, warm: u32, ticks: u32) -> f64 {
-    let mut sim = Simulation::new(config(side, carriers), 1, false).unwrap();
+    let mut sim = Simulation::new(scale_config(side, carriers), 1, false).unwrap();
     for _ in 0..warm {
         sim.step();
     }

@@ -1,28 +1,18 @@
 //! A Python-free driver for profiling the large-world path (src/scale.rs):
 //! `cargo run --release --example large_world_run -- SIDE C TICKS` runs one SIDE x SIDE
-//! world with C carriers for TICKS ticks (the settings of `benches/scale.rs`: hazard 0.15,
-//! kappa 1.2, p_new_de and max_active_des scaled with the area) and prints the ticks per
-//! second. Under cachegrind, `257 6300 200` gives a turn's instructions at 0.095 carriers
+//! world with C carriers for TICKS ticks, with the settings of `benches/scale.rs`
+//! (`benches/common`), and prints the ticks per second. Under cachegrind, `257 6300 200` gives a turn's instructions at 0.095 carriers
 //! per patch with everything in cache (docs/benchmarks.md, "Scale").
-use xsycon_core::{Config, Simulation};
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use xsycon_core::Simulation;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let arg = |i: usize, name: &str| -> u32 { args.get(i).and_then(|s| s.parse().ok()).expect(name) };
     let (side, carriers, ticks) = (arg(1, "SIDE"), arg(2, "C"), arg(3, "TICKS"));
-    let area = (side * side) as f64 / (33.0 * 33.0);
-    let cfg = Config {
-        world_width: side,
-        world_height: side,
-        num_carriers: carriers,
-        hazard: 0.15,
-        kappa: 1.2,
-        p_new_de: (0.03 * area).min(1.0),
-        max_active_des: (30.0 * area).round() as u32,
-        de_quota: 0,
-        max_ticks: u32::MAX,
-        ..Default::default()
-    };
+    let cfg = common::scale_config(side, carriers);
     let mut sim = Simulation::new(cfg, 1, false).expect("valid config");
     let t0 = std::time::Instant::now();
     for _ in 0..ticks {
