@@ -10,11 +10,12 @@ const PREFETCH_FAR: usize = 16;
 const PREFETCH_NEAR: usize = 8;
 const PREFETCH_NEIGHBOURS: usize = 4;
 
-/// Ask the CPU to bring the cache line of `v` closer. A hint only: it never faults and
-/// changes no value, so results are the same with and without it.
+/// Ask the CPU to bring the cache line of `v[i]` closer. A hint only: it never faults and
+/// changes no value, so results are the same with and without it. The address is formed,
+/// never read, so it takes no bounds check (a turn makes some twenty prefetches).
 #[inline(always)]
-fn prefetch<T>(v: &T) {
-    prefetch_address(v as *const T);
+fn prefetch<T>(v: &[T], i: usize) {
+    prefetch_address(v.as_ptr().wrapping_add(i));
 }
 
 /// Prefetch the lines of `v[i - 1]` to `v[i + 1]` (a patch and its left and right
@@ -27,10 +28,10 @@ fn prefetch_triple<T>(v: &[T], i: usize) {
     prefetch_address(at.wrapping_add(1));
 }
 
-/// Prefetch both lines a value of type T at `v` may span.
+/// Prefetch both lines `v[i]` may span (as [`prefetch`], no bounds check).
 #[inline(always)]
-fn prefetch_whole<T>(v: &T) {
-    let at = v as *const T as *const u8;
+fn prefetch_whole<T>(v: &[T], i: usize) {
+    let at = v.as_ptr().wrapping_add(i) as *const u8;
     prefetch_address(at);
     prefetch_address(at.wrapping_add(std::mem::size_of::<T>() - 1));
 }
@@ -212,7 +213,7 @@ impl Fleet {
     /// visited, the point's own first (where a close carrier most likely is: "any" does
     /// not depend on the order of the visits).
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     fn any_in_block(
         &self,
         torus: &Torus,
@@ -255,9 +256,9 @@ impl Fleet {
     #[inline]
     pub(crate) fn prefetch_turn(&self, k: usize, cx: &TurnContext<'_>, blocks: &mut BlocksAhead) {
         if let Some(&j) = self.order.get(k + PREFETCH_FAR) {
-            prefetch(&self.carrier_patch[j as usize]);
-            prefetch_whole(&self.carriers[j as usize]);
-            prefetch(&cx.moves[j as usize]);
+            prefetch(&self.carrier_patch, j as usize);
+            prefetch_whole(&self.carriers, j as usize);
+            prefetch(cx.moves, j as usize);
         }
         if let Some(&j) = self.order.get(k + PREFETCH_NEAR) {
             let p = self.carrier_patch[j as usize] as usize;
@@ -271,19 +272,19 @@ impl Fleet {
                 prefetch_triple(&self.patches, r);
             }
             for r in [rows[0], rows[2]] {
-                prefetch(&cx.blocked[r]);
+                prefetch(cx.blocked, r);
             }
             prefetch_triple(cx.blocked, p);
             match cx.utility {
                 Some(u) => {
-                    prefetch(&u[rows[0]]);
-                    prefetch(&u[rows[2]]);
+                    prefetch(u, rows[0]);
+                    prefetch(u, rows[2]);
                     prefetch_triple(u, p);
                 }
                 None => {
                     for v in [cx.phi_de, cx.phi_hz] {
-                        prefetch(&v[rows[0]]);
-                        prefetch(&v[rows[2]]);
+                        prefetch(v, rows[0]);
+                        prefetch(v, rows[2]);
                         prefetch_triple(v, p);
                     }
                 }
@@ -296,8 +297,8 @@ impl Fleet {
             for &q in block {
                 let head = self.patches[q as usize].head;
                 if head != NONE {
-                    prefetch_whole(&self.carriers[head as usize]);
-                    prefetch(&self.next_on_patch[head as usize]);
+                    prefetch_whole(&self.carriers, head as usize);
+                    prefetch(&self.next_on_patch, head as usize);
                 }
             }
         }
