@@ -177,7 +177,7 @@ impl Torus {
     }
 
     /// The patch a point belongs to: (round(x), round(y)) with .5 rounding up.
-    #[inline]
+    #[inline(always)]
     pub fn patch_of(&self, x: f64, y: f64) -> usize {
         self.index(floor_i32(x + 0.5), floor_i32(y + 0.5))
     }
