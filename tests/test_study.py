@@ -257,7 +257,7 @@ def test_ctrl_c_stops_a_study_and_keeps_the_model_so_far(tmp_path):
     # one. Each file left is whole (torch's zip, every member's CRC checked) and none partial.
     import zipfile
 
-    saved = list((tmp_path / "out" / "ppo" / "seed0" / "checkpoints").iterdir())
+    saved = list(checkpoints.iterdir())
     assert saved and all(p.name.endswith("_steps.zip") for p in saved), saved
     for p in saved:
         with zipfile.ZipFile(p) as z:

@@ -1,8 +1,9 @@
 //! A Python-free driver for profiling the large-world path (src/scale.rs):
 //! `cargo run --release --example large_world_run -- SIDE C TICKS` runs one SIDE x SIDE
 //! world with C carriers for TICKS ticks, with the settings of `benches/scale.rs`
-//! (`benches/common`), and prints the ticks per second. Under cachegrind, `257 6300 200` gives a turn's instructions at 0.095 carriers
-//! per patch with everything in cache (docs/benchmarks.md, "Scale").
+//! (`benches/common`), and prints the ticks per second. Under cachegrind, `257 6300 200`
+//! gives a turn's instructions at 0.095 carriers per patch with everything in cache
+//! (docs/benchmarks.md, "Scale").
 #[path = "../benches/common/mod.rs"]
 mod common;
 

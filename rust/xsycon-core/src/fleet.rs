@@ -362,26 +362,29 @@ impl Fleet {
             let mut blocks = index::BlocksAhead::new(cx.torus, self);
             for k in 0..self.order.len() {
                 self.prefetch_turn(k, cx, &mut blocks);
-                self.greedy_turn_in::<true>(self.order[k] as usize, cx, Some(blocks.of(k)));
+                self.greedy_turn_in(self.order[k] as usize, cx, Some(blocks.of(k)));
             }
         } else {
             for k in 0..self.order.len() {
-                self.greedy_turn_in::<false>(self.order[k] as usize, cx, None);
+                self.greedy_turn_in(self.order[k] as usize, cx, None);
             }
         }
     }
 
     /// The greedy X-SYCON controller's turn for carrier `i` (SPEC 7).
     pub(crate) fn greedy_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) {
-        self.greedy_turn_in::<false>(i, cx, None);
+        self.greedy_turn_in(i, cx, None);
     }
 
-    /// [`Fleet::greedy_turn`] in a large world if `LARGE` (src/scale.rs), with the
-    /// carrier's 3 x 3 block computed ahead (`block`) instead of looked up: its von Neumann
-    /// neighbours are four of the block's patches, so the same patches either way.
+    /// [`Fleet::greedy_turn`], in a large world (src/scale.rs) with the carrier's 3 x 3
+    /// block computed ahead (`block`, [`Fleet::greedy_turns`]) instead of looked up: its
+    /// von Neumann neighbours are four of the block's patches, so the same patches either
+    /// way. A large world's turns also had their coverage bumps made before the moves and
+    /// read the utility the look-ahead made.
     #[inline(always)]
-    fn greedy_turn_in<const LARGE: bool>(&mut self, i: usize, cx: &mut TurnContext<'_>, block: Option<&[u32; 9]>) {
-        if !self.begin_turn::<LARGE>(i, cx) {
+    fn greedy_turn_in(&mut self, i: usize, cx: &mut TurnContext<'_>, block: Option<&[u32; 9]>) {
+        let large = block.is_some();
+        if !self.begin_turn(i, cx, large) {
             return;
         }
         if self.crowded_in(cx.torus, i, cx.cfg.separation_radius, block) {
@@ -393,7 +396,7 @@ impl Fleet {
         let mut best = f64::NEG_INFINITY;
         let mut choice = NONE;
         let mut ties = 0u32;
-        let utility = if LARGE { cx.utility } else { None };
+        let utility = if large { cx.utility } else { None };
         // North, east, south, west: rows y + 1, y, y - 1 of the block (Torus::block9_of).
         let neighbours = match block {
             Some(b) => [b[7], b[5], b[1], b[3]],
@@ -442,7 +445,7 @@ impl Fleet {
 
     /// A policy's action for carrier `i` at its turn.
     pub(crate) fn action_turn(&mut self, i: usize, action: Action, cx: &mut TurnContext<'_>) {
-        if !self.begin_turn::<false>(i, cx) {
+        if !self.begin_turn(i, cx, false) {
             return;
         }
         let here = self.carrier_patch[i] as usize;
@@ -463,14 +466,14 @@ impl Fleet {
     /// the scenario rules that take the turn away. Returns whether the carrier decides.
     /// A failed carrier does nothing (not even the coverage bump: it senses nothing);
     /// a slow carrier off its tick stays; a battery carrier may charge, go home or be
-    /// stranded instead. In a large world (`LARGE`) without those rules the bumps were
-    /// made before the moves ([`Fleet::greedy_turns`]).
+    /// stranded instead. Without those rules a large world's bumps were made before the
+    /// moves (`bumped`, [`Fleet::greedy_turns`]).
     #[inline(always)]
-    fn begin_turn<const LARGE: bool>(&mut self, i: usize, cx: &mut TurnContext<'_>) -> bool {
+    fn begin_turn(&mut self, i: usize, cx: &mut TurnContext<'_>, bumped: bool) -> bool {
         // Without those rules (the paper's model) the turn is only the bump, inlined into
         // every turn; the rules' checks stay out of line.
         if !self.has_turn_rules() {
-            if !LARGE {
+            if !bumped {
                 cx.coverage.bump(self.carrier_patch[i] as usize);
             }
             return true;

@@ -200,6 +200,9 @@ impl Fleet {
         match block_box(torus, c.x, c.y, radius) {
             Some((columns, rows)) => {
                 let here = self.carrier_patch[i] as usize;
+                // The table row's address is formed either way (never read when a block is
+                // given): a select; a `match` here made a large world's turn 20 instructions
+                // longer (cachegrind).
                 let block = block.unwrap_or(&torus.block9[here]);
                 self.any_in_block(torus, here, block, columns, rows, c.x, c.y, radius * radius, i as u32)
             }
