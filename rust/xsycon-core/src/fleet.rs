@@ -106,7 +106,8 @@ struct Turns {
 }
 
 /// What a carrier's turn reads and writes besides the fleet: the world it senses and
-/// moves on, the random stream, the coverage it bumps and the move credit it earns.
+/// moves on, the random stream, the coverage it bumps and the move credit it earns. Where
+/// it may move is the fleet's own copy of the obstructed layer ([`PatchSlot`]).
 pub(crate) struct TurnContext<'a> {
     pub torus: &'a Torus,
     pub ticks: u32,
@@ -116,19 +117,39 @@ pub(crate) struct TurnContext<'a> {
     pub phi_hz: &'a [f64],
     /// phi_de - kappa phi_hz, when the large-world look-ahead made it (fields/ahead.rs).
     pub utility: Option<&'a [f64]>,
-    pub blocked: &'a [bool],
     pub coverage: &'a mut Coverage,
     pub moves: &'a mut [u32],
 }
 
 /// A patch's entry in the spatial index: the head of the singly linked list of the
-/// carriers on it and their count, side by side (a turn reads both of the same patches:
-/// in a large world one line from memory instead of two).
+/// carriers on it, their count, and whether the patch is obstructed (blocked, or a wall),
+/// side by side: a turn reads all three of the same patches, in a large world from one
+/// line of memory instead of three arrays' lines.
 #[derive(Debug, Clone, Copy)]
 #[repr(C)]
 pub(crate) struct PatchSlot {
     pub head: u32,
-    pub count: u32,
+    /// The count of carriers on the patch, and [`PatchSlot::OBSTRUCTED`] (a count never
+    /// reaches it: the memory check refuses 2^31 carriers long before).
+    bits: u32,
+}
+
+impl PatchSlot {
+    const OBSTRUCTED: u32 = 1 << 31;
+    const EMPTY: PatchSlot = PatchSlot { head: NONE, bits: 0 };
+
+    /// The number of carriers on the patch.
+    #[inline(always)]
+    pub fn count(self) -> u32 {
+        self.bits & !Self::OBSTRUCTED
+    }
+
+    /// Whether a carrier may not enter the patch: the turn's copy of the obstructed layer
+    /// ([`Fleet::set_obstructed`]).
+    #[inline(always)]
+    pub fn is_obstructed(self) -> bool {
+        self.bits & Self::OBSTRUCTED != 0
+    }
 }
 
 /// The carriers and their spatial index: per patch, the head of a singly linked list of
@@ -226,7 +247,7 @@ impl Fleet {
             carriers: Vec::with_capacity(c),
             next_on_patch: vec![NONE; c],
             carrier_patch: vec![NONE; c],
-            patches: vec![PatchSlot { head: NONE, count: 0 }; num_patches],
+            patches: vec![PatchSlot::EMPTY; num_patches],
             order: (0..c as u32).collect(),
             turns: Turns {
                 sidestep_right: Turn::degrees(cfg.sidestep_deg),
@@ -297,7 +318,7 @@ impl Fleet {
         let c = self.carriers[i];
         let (nx, ny) = cx.torus.wrap_point(c.x + c.hx, c.y + c.hy);
         let p = cx.torus.patch_of(nx, ny);
-        if cx.blocked[p] {
+        if self.patches[p].is_obstructed() {
             return;
         }
         let c = &mut self.carriers[i];
@@ -404,7 +425,8 @@ impl Fleet {
         };
         for q in neighbours {
             let patch = q as usize;
-            if cx.blocked[patch] {
+            let slot = self.patches[patch];
+            if slot.is_obstructed() {
                 continue;
             }
             // SPEC 7.3's phi_de - kappa phi_hz, read from the utility the look-ahead made
@@ -418,7 +440,7 @@ impl Fleet {
                 }
             };
             let jitter = if noise > 0.0 { cx.rng.random::<f64>() * noise } else { 0.0 };
-            let u = field_part - crowd * self.patches[patch].count as f64 + jitter;
+            let u = field_part - crowd * slot.count() as f64 + jitter;
             // Which candidate leads is a coin flip to the branch predictor, so it is kept
             // by selects; only an exact tie (rare with tie noise) branches.
             if u == best {
@@ -540,7 +562,7 @@ impl Fleet {
         let mut best = (b.home[here], None);
         for q in cx.torus.neighbours4[here] {
             let q = q as usize;
-            if !cx.blocked[q] && b.home[q] < best.0 {
+            if !self.patches[q].is_obstructed() && b.home[q] < best.0 {
                 best = (b.home[q], Some(q));
             }
         }
@@ -550,9 +572,13 @@ impl Fleet {
         false
     }
 
-    /// `[battery]`: recompute the way home around what is `obstructed` now (walls and
-    /// blocked patches); a station itself always counts as reachable.
-    pub(crate) fn route_home(&mut self, torus: &Torus, obstructed: &[bool]) {
+    /// What is `obstructed` now (walls and blocked patches), after the setup and each
+    /// hazard event: the turns' copy of it in the spatial index, and (`[battery]`) the way
+    /// home around it, where a station itself always counts as reachable.
+    pub(crate) fn set_obstructed(&mut self, torus: &Torus, obstructed: &[bool]) {
+        for (slot, &o) in self.patches.iter_mut().zip(obstructed) {
+            slot.bits = slot.count() | if o { PatchSlot::OBSTRUCTED } else { 0 };
+        }
         if let Some(b) = &mut self.battery {
             b.home = crate::map::Map::distances_to(Some(obstructed), torus, &b.stations);
         }

@@ -107,7 +107,7 @@ impl Simulation {
         }
         let obstructed = self.map.as_ref().map_or(&self.hazards.blocked, |m| &m.obstructed);
         self.fleet.place(&self.cfg, &self.torus, obstructed, &mut self.rng)?;
-        self.fleet.route_home(&self.torus, obstructed);
+        self.fleet.set_obstructed(&self.torus, obstructed);
         self.update_urgency();
         self.update_fields(false);
         Ok(())
@@ -145,7 +145,7 @@ impl Simulation {
                 m.refresh(&self.hazards.blocked);
             }
             let obstructed = self.map.as_ref().map_or(&self.hazards.blocked, |m| &m.obstructed);
-            self.fleet.route_home(&self.torus, obstructed);
+            self.fleet.set_obstructed(&self.torus, obstructed);
         }
         self.fleet.update_failures();
     }
@@ -177,7 +177,6 @@ impl Simulation {
             phi_de,
             phi_hz,
             utility,
-            blocked: map.map_or(hazards, |m| &m.obstructed),
             coverage: &mut self.metrics.coverage,
             moves: &mut self.metrics.credit.moves,
         };
@@ -452,7 +451,7 @@ impl Simulation {
     }
     /// Number of carriers on patch `p` now.
     pub fn patch_count(&self, p: usize) -> u32 {
-        self.fleet.patches[p].count
+        self.fleet.patches[p].count()
     }
     pub fn demands(&self) -> &[Demand] {
         &self.demands.active

@@ -72,7 +72,7 @@ impl Fleet {
         self.next_on_patch[carrier] = self.patches[patch].head;
         self.patches[patch].head = carrier as u32;
         self.carrier_patch[carrier] = patch as u32;
-        self.patches[patch].count += 1;
+        self.patches[patch].bits += 1;
     }
 
     /// Which patches of `block` (a 3 x 3 block of `Torus::block9`) hold a carrier, as bit
@@ -101,7 +101,7 @@ impl Fleet {
         } else {
             self.next_on_patch[prev as usize] = next;
         }
-        self.patches[patch].count -= 1;
+        self.patches[patch].bits -= 1;
     }
 
     /// Visit the carriers on `patch` until `f` returns true; whether one did.
@@ -269,15 +269,11 @@ impl Fleet {
             let n = self.patches.len();
             let rows = [if p >= w { p - w } else { p + n - w }, p, if p + w < n { p + w } else { p + w - n }];
             // The separation check reads the heads of the 3 x 3 block; the greedy choice
-            // the von Neumann neighbours' counts (beside the heads), blocked flags and
-            // fields (or utility).
+            // the von Neumann neighbours' counts and obstructed flags (beside the heads)
+            // and fields (or utility).
             for r in rows {
                 prefetch_triple(&self.patches, r);
             }
-            for r in [rows[0], rows[2]] {
-                prefetch(cx.blocked, r);
-            }
-            prefetch_triple(cx.blocked, p);
             match cx.utility {
                 Some(u) => {
                     prefetch(u, rows[0]);

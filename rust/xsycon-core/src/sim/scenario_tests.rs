@@ -117,6 +117,34 @@ fn nothing_crosses_a_wall() {
     }
 }
 
+/// The turns read where they may move from the spatial index's copy of the obstructed
+/// layer (fleet::PatchSlot): after the setup and every tick, with hazard events each tick
+/// and with and without walls, it is the layer, and beside it the counts of carriers.
+#[test]
+fn the_index_copy_of_the_obstructed_layer_follows_every_hazard_event() {
+    let rows = wall_columns(15, 15, &[3, 4, 10]);
+    for map in [String::new(), format!("[map]\nrows = [{rows}]")] {
+        let cfg = config(&format!(
+            "world_width = 15\nworld_height = 15\nnum_carriers = 20\nhazard = 0.3\np_hazard_change = 1.0\n{map}"
+        ));
+        let mut sim = Simulation::new(cfg, 5, false).unwrap();
+        let mut flips = 0;
+        let mut before = sim.obstructed().to_vec();
+        for tick in 0..300 {
+            let (obstructed, patches) = (sim.obstructed(), &sim.fleet.patches);
+            for p in 0..obstructed.len() {
+                assert_eq!(patches[p].is_obstructed(), obstructed[p], "patch {p} at tick {tick} ({map:?})");
+                let on = (0..sim.carriers().len()).filter(|&i| sim.carrier_patch(i) == p).count();
+                assert_eq!(patches[p].count() as usize, on, "patch {p} at tick {tick}");
+            }
+            flips += obstructed.iter().zip(&before).filter(|(a, b)| a != b).count();
+            before = obstructed.to_vec();
+            sim.step();
+        }
+        assert!(flips > 100, "the hazard events flipped {flips} patches ({map:?})");
+    }
+}
+
 #[test]
 fn carriers_never_enter_walls_and_demands_never_arrive_on_them() {
     let rows = wall_columns(15, 15, &[3, 4, 10]);

@@ -52,6 +52,7 @@ fn set_blocked(sim: &mut Simulation, px: i32, py: i32) {
     let p = sim.torus.index(px, py);
     sim.hazards.blocked[p] = true;
     sim.hazards.n_blocked += 1;
+    sim.fleet.set_obstructed(&sim.torus, &sim.hazards.blocked);
 }
 
 fn add_demand(sim: &mut Simulation, px: i32, py: i32, required: u32) -> usize {
