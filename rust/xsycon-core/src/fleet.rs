@@ -45,7 +45,7 @@ impl Action {
     }
 }
 
-/// A carrier: continuous position, heading, energy.
+/// A carrier: continuous position, heading, energy (and its entries in the spatial index).
 ///
 /// The heading is kept as the unit vector (sin h, cos h) of the NetLogo heading h
 /// (0 = north, clockwise): a move is then `x += sin h, y += cos h` with no trigonometry,
@@ -62,6 +62,12 @@ pub struct Carrier {
     pub hy: f64,
     /// Unit moves made so far.
     pub energy: u64,
+    /// The spatial index's entries for the carrier: its patch, and the next carrier on
+    /// that patch's list (fleet/index.rs). Kept in the carrier's own 48 bytes, which a
+    /// turn reads anyway: in a large world its patch, and its link when it leaves the
+    /// patch, then come from memory with its position instead of from arrays of their own.
+    pub(crate) patch: u32,
+    pub(crate) next: u32,
 }
 
 impl Carrier {
@@ -157,8 +163,6 @@ impl PatchSlot {
 #[derive(Debug, Clone)]
 pub struct Fleet {
     pub(crate) carriers: Vec<Carrier>,
-    next_on_patch: Vec<u32>,
-    pub(crate) carrier_patch: Vec<u32>,
     /// Per patch, the first carrier on it and the number of them.
     pub(crate) patches: Vec<PatchSlot>,
     /// This tick's turn order (SPEC 6.4).
@@ -245,8 +249,6 @@ impl Fleet {
             battery,
             sensor,
             carriers: Vec::with_capacity(c),
-            next_on_patch: vec![NONE; c],
-            carrier_patch: vec![NONE; c],
             patches: vec![PatchSlot::EMPTY; num_patches],
             order: (0..c as u32).collect(),
             turns: Turns {
@@ -289,7 +291,7 @@ impl Fleet {
                 }
                 break (x, y);
             };
-            self.carriers.push(Carrier { x, y, hx, hy, energy: 0 });
+            self.carriers.push(Carrier { x, y, hx, hy, energy: 0, patch: NONE, next: NONE });
             self.link(k, torus.patch_of(x, y));
         }
         Ok(())
@@ -300,8 +302,6 @@ impl Fleet {
         use crate::pages::advise_huge;
         advise_huge(&self.carriers);
         advise_huge(&self.patches);
-        advise_huge(&self.next_on_patch);
-        advise_huge(&self.carrier_patch);
         advise_huge(&self.order);
     }
 
@@ -331,7 +331,7 @@ impl Fleet {
             b.charge[i] -= spent;
             b.used += spent;
         }
-        if p as u32 != self.carrier_patch[i] {
+        if p as u32 != self.carriers[i].patch {
             self.unlink(i);
             self.link(i, p);
         }
@@ -378,7 +378,7 @@ impl Fleet {
                 // its turn is its patch now (only its own turn moves it), and the counts
                 // do not depend on the order of the bumps. A turn then reads no table
                 // for it, one line fewer from memory (Fleet::begin_turn skips the bump).
-                cx.coverage.bump_each(cx.torus, &self.carrier_patch);
+                cx.coverage.bump_each(cx.torus, self.carriers.iter().map(|c| c.patch));
             }
             let mut blocks = index::BlocksAhead::new(cx.torus, self);
             for k in 0..self.order.len() {
@@ -412,7 +412,7 @@ impl Fleet {
             self.sidestep(i, cx);
             return;
         }
-        let here = self.carrier_patch[i] as usize;
+        let here = self.carriers[i].patch as usize;
         let (kappa, crowd, noise) = (cx.cfg.kappa, cx.cfg.crowd_penalty, cx.cfg.tie_noise);
         let mut best = f64::NEG_INFINITY;
         let mut choice = NONE;
@@ -470,7 +470,7 @@ impl Fleet {
         if !self.begin_turn(i, cx, false) {
             return;
         }
-        let here = self.carrier_patch[i] as usize;
+        let here = self.carriers[i].patch as usize;
         match action {
             Action::Stay => {}
             Action::North | Action::East | Action::South | Action::West => {
@@ -496,7 +496,7 @@ impl Fleet {
         // every turn; the rules' checks stay out of line.
         if !self.has_turn_rules() {
             if !bumped {
-                cx.coverage.bump(self.carrier_patch[i] as usize);
+                cx.coverage.bump(self.carriers[i].patch as usize);
             }
             return true;
         }
@@ -518,7 +518,7 @@ impl Fleet {
                 return false;
             }
         }
-        cx.coverage.bump(self.carrier_patch[i] as usize);
+        cx.coverage.bump(self.carriers[i].patch as usize);
         if let Some(f) = &self.failures {
             let period = f.period[i];
             if period > 1 && !(cx.ticks as usize + i).is_multiple_of(period as usize) {
@@ -533,7 +533,7 @@ impl Fleet {
 
     /// The battery rule at carrier `i`'s turn; true when the carrier decides as usual.
     fn battery_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) -> bool {
-        let here = self.carrier_patch[i] as usize;
+        let here = self.carriers[i].patch as usize;
         let b = self.battery.as_mut().expect("battery_turn with [battery]");
         let cap = b.cfg.capacity;
         if b.charge[i] <= 0.0 {

@@ -166,8 +166,8 @@ impl Coverage {
     /// One visit of each of `patches`: [`Coverage::bump`] for each, from the bins of the
     /// columns and rows (a few kB, in cache) rather than the per-patch table, whose
     /// lines a large world would fetch from memory.
-    pub fn bump_each(&mut self, torus: &Torus, patches: &[u32]) {
-        for &p in patches {
+    pub fn bump_each(&mut self, torus: &Torus, patches: impl IntoIterator<Item = u32>) {
+        for p in patches {
             let (x, y) = torus.column_row(p as usize);
             self.counts[(self.bin_of_row[y] + self.bin_of_column[x]) as usize] += 1;
         }
@@ -317,7 +317,7 @@ mod tests {
             let torus = Torus::new(w, h);
             let patches: Vec<u32> = (0..torus.num_patches() as u32).chain([0, 5 % (w * h) as u32]).collect();
             let (mut each, mut one) = (Coverage::new(&torus), Coverage::new(&torus));
-            each.bump_each(&torus, &patches);
+            each.bump_each(&torus, patches.iter().copied());
             patches.iter().for_each(|&p| one.bump(p as usize));
             assert_eq!(each.counts, one.counts, "{w} x {h}");
             assert!(one.counts.iter().any(|&c| c > 0));

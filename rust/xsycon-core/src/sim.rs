@@ -447,7 +447,7 @@ impl Simulation {
         &self.fleet.carriers
     }
     pub fn carrier_patch(&self, i: usize) -> usize {
-        self.fleet.carrier_patch[i] as usize
+        self.fleet.carriers[i].patch as usize
     }
     /// Number of carriers on patch `p` now.
     pub fn patch_count(&self, p: usize) -> u32 {
@@ -484,7 +484,7 @@ impl Simulation {
         let (x, y) = self.torus.wrap_point(x, y);
         self.fleet.unlink(i);
         let (hx, hy) = heading.to_radians().sin_cos();
-        self.fleet.carriers[i] = Carrier { x, y, hx, hy, energy: self.fleet.carriers[i].energy };
+        self.fleet.carriers[i] = Carrier { x, y, hx, hy, ..self.fleet.carriers[i] };
         let p = self.torus.patch_of(x, y);
         self.fleet.link(i, p);
     }

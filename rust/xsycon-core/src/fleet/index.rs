@@ -69,9 +69,9 @@ fn block_box(torus: &Torus, x: f64, y: f64, radius: f64) -> Option<(u32, u32)> {
 
 impl Fleet {
     pub(crate) fn link(&mut self, carrier: usize, patch: usize) {
-        self.next_on_patch[carrier] = self.patches[patch].head;
+        self.carriers[carrier].next = self.patches[patch].head;
         self.patches[patch].head = carrier as u32;
-        self.carrier_patch[carrier] = patch as u32;
+        self.carriers[carrier].patch = patch as u32;
         self.patches[patch].bits += 1;
     }
 
@@ -88,18 +88,18 @@ impl Fleet {
     }
 
     pub(crate) fn unlink(&mut self, carrier: usize) {
-        let patch = self.carrier_patch[carrier] as usize;
+        let patch = self.carriers[carrier].patch as usize;
         let mut cur = self.patches[patch].head;
         let mut prev = NONE;
         while cur != carrier as u32 {
             prev = cur;
-            cur = self.next_on_patch[cur as usize];
+            cur = self.carriers[cur as usize].next;
         }
-        let next = self.next_on_patch[carrier];
+        let next = self.carriers[carrier].next;
         if prev == NONE {
             self.patches[patch].head = next;
         } else {
-            self.next_on_patch[prev as usize] = next;
+            self.carriers[prev as usize].next = next;
         }
         self.patches[patch].bits -= 1;
     }
@@ -112,7 +112,7 @@ impl Fleet {
             if f(j) {
                 return true;
             }
-            j = self.next_on_patch[j as usize];
+            j = self.carriers[j as usize].next;
         }
         false
     }
@@ -199,7 +199,7 @@ impl Fleet {
         let c = &self.carriers[i];
         match block_box(torus, c.x, c.y, radius) {
             Some((columns, rows)) => {
-                let here = self.carrier_patch[i] as usize;
+                let here = self.carriers[i].patch as usize;
                 // The table row's address is formed either way (never read when a block is
                 // given): a select; a `match` here made a large world's turn 20 instructions
                 // longer (cachegrind).
@@ -251,7 +251,7 @@ impl Fleet {
     }
 
     /// Before the `k`-th turn of this tick's order in a large world: prefetch the carrier
-    /// of turn k + PREFETCH_FAR (its patch, its state and its move counter, which a move
+    /// of turn k + PREFETCH_FAR (its state with its patch and link, and its move counter, which a move
     /// increments: 400 kB at 100,000 carriers, evicted from L2 between two turns of the
     /// 16 carriers of a line) and the neighbourhood of the carrier of turn
     /// k + PREFETCH_NEAR (the rows above, at and below its patch in every per-patch array a
@@ -259,12 +259,11 @@ impl Fleet {
     #[inline]
     pub(crate) fn prefetch_turn(&self, k: usize, cx: &TurnContext<'_>, blocks: &mut BlocksAhead) {
         if let Some(&j) = self.order.get(k + PREFETCH_FAR) {
-            prefetch(&self.carrier_patch, j as usize);
             prefetch_whole(&self.carriers, j as usize);
             prefetch(cx.moves, j as usize);
         }
         if let Some(&j) = self.order.get(k + PREFETCH_NEAR) {
-            let p = self.carrier_patch[j as usize] as usize;
+            let p = self.carriers[j as usize].patch as usize;
             let w = cx.torus.width;
             let n = self.patches.len();
             let rows = [if p >= w { p - w } else { p + n - w }, p, if p + w < n { p + w } else { p + w - n }];
@@ -290,14 +289,14 @@ impl Fleet {
             }
         }
         // Then the carriers the separation check of turn k + PREFETCH_NEIGHBOURS will read:
-        // the first on each patch of its 3 x 3 block (whose heads are cached by now).
+        // the first on each patch of its 3 x 3 block (whose heads are cached by now), with
+        // the link to the next.
         if let Some(&j) = self.order.get(k + PREFETCH_NEIGHBOURS) {
-            let block = blocks.compute(k + PREFETCH_NEIGHBOURS, cx.torus, self.carrier_patch[j as usize]);
+            let block = blocks.compute(k + PREFETCH_NEIGHBOURS, cx.torus, self.carriers[j as usize].patch);
             for &q in block {
                 let head = self.patches[q as usize].head;
                 if head != NONE {
                     prefetch_whole(&self.carriers, head as usize);
-                    prefetch(&self.next_on_patch, head as usize);
                 }
             }
         }
@@ -317,7 +316,7 @@ impl BlocksAhead {
     pub(crate) fn new(torus: &Torus, fleet: &Fleet) -> BlocksAhead {
         let mut blocks = BlocksAhead([[0; 9]; Self::RING]);
         for (k, &j) in fleet.order.iter().take(PREFETCH_NEIGHBOURS).enumerate() {
-            blocks.compute(k, torus, fleet.carrier_patch[j as usize]);
+            blocks.compute(k, torus, fleet.carriers[j as usize].patch);
         }
         blocks
     }

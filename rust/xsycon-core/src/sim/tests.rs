@@ -178,7 +178,7 @@ fn hazard_penalty_and_crowd_penalty_change_the_argmax() {
     place(&mut sim, 1, -0.3, 1.3, 0.0);
     place(&mut sim, 2, 0.3, 1.3, 0.0);
     sim.greedy_turn(0);
-    assert_eq!(sim.fleet.carrier_patch[0] as usize, east, "crowd penalty sends it east");
+    assert_eq!(sim.fleet.carriers[0].patch as usize, east, "crowd penalty sends it east");
     // Hazard: with kappa 0.5, phi_hz 0.4 on east makes it 0.9 - 0.2 = 0.7 < 0.75 (west).
     let mut sim = quiet(1);
     place(&mut sim, 0, 0.0, 0.0, 0.0);
@@ -189,7 +189,7 @@ fn hazard_penalty_and_crowd_penalty_change_the_argmax() {
     sim.fields.hz[east] = 0.4;
     sim.fields.de[west] = 0.75;
     sim.greedy_turn(0);
-    assert_eq!(sim.fleet.carrier_patch[0] as usize, west);
+    assert_eq!(sim.fleet.carriers[0].patch as usize, west);
 }
 
 #[test]
@@ -204,7 +204,7 @@ fn blocked_neighbours_are_never_candidates() {
     let south = sim.torus.index(0, -1);
     sim.fields.de[south] = 0.1;
     sim.greedy_turn(0);
-    assert_eq!(sim.fleet.carrier_patch[0] as usize, south);
+    assert_eq!(sim.fleet.carriers[0].patch as usize, south);
 }
 
 #[test]
