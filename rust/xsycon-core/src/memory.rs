@@ -8,9 +8,9 @@ use crate::error::{Error, Result};
 /// blocked and has-demand flags, the spatial index head and count, the coverage bin, and
 /// the shared torus tables (4 + 9 u32 neighbour indices).
 pub const BYTES_PER_PATCH: u64 = 8 + 8 + 8 + 1 + 1 + 4 + 4 + 2 + 4 * 13;
-/// Bytes one world holds per carrier: the carrier, its index links, its reward credit
-/// and its place in the turn order.
-pub const BYTES_PER_CARRIER: u64 = 40 + 4 + 4 + 8 + 8 + 4 + 4 + 1;
+/// Bytes one world holds per carrier: the carrier with its patch and index link
+/// (`Carrier`, 48), its reward credit and its place in the turn order.
+pub const BYTES_PER_CARRIER: u64 = 48 + 8 + 8 + 4 + 4 + 1;
 /// Bytes per active demand (the demand and its log record).
 pub const BYTES_PER_DEMAND: u64 = 64 + 56;
 
@@ -87,6 +87,13 @@ fn human(bytes: u128) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The estimate's per-entry sizes are the structs' own.
+    #[test]
+    fn entry_sizes_are_those_of_the_structs() {
+        assert_eq!(std::mem::size_of::<crate::fleet::Carrier>(), 48);
+        assert_eq!(std::mem::size_of::<crate::fleet::PatchSlot>(), 4 + 4);
+    }
 
     #[test]
     fn paper_world_is_small_and_huge_batches_are_refused() {
