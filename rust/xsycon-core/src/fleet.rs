@@ -163,7 +163,7 @@ impl PatchSlot {
 #[derive(Debug, Clone)]
 pub struct Fleet {
     pub(crate) carriers: Vec<Carrier>,
-    /// Per patch, the first carrier on it and the number of them.
+    /// Per patch, the first carrier on it, the number of them and the obstructed bit.
     pub(crate) patches: Vec<PatchSlot>,
     /// This tick's turn order (SPEC 6.4).
     pub(crate) order: Vec<u32>,
