@@ -48,11 +48,11 @@ def main() -> None:
             last = (e.stderr or "").strip().splitlines()[-1:] or [f"exit {e.returncode}"]
             sys.exit(f"scale_figure: cargo bench --bench scale failed: {last[0]}")
         print(out)
-        rows = {
+        points = {
             (m[0], m[1]): m
             for m in (tuple(float(g) for g in m.groups()) for m in map(ROW.match, out.splitlines()) if m)
         }
-        runs.append((float(re.search(r"C = 25: ([\d.]+) ns", out).group(1)), rows))
+        runs.append((float(re.search(r"C = 25: ([\d.]+) ns", out).group(1)), points))
     base = statistics.median(b for b, _ in runs)
     # Per point: the median ticks/s and ns per entity over the runs, and their range.
     rows, spread = [], {}

@@ -3,14 +3,16 @@
 
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::fleet::{Carrier, PatchSlot};
+use std::mem::size_of;
 
 /// Bytes one world holds per patch: two f64 fields, the diffusion scratch row sums, the
 /// blocked and has-demand flags, the spatial index head and count, the coverage bin, and
 /// the shared torus tables (4 + 9 u32 neighbour indices).
-pub const BYTES_PER_PATCH: u64 = 8 + 8 + 8 + 1 + 1 + 4 + 4 + 2 + 4 * 13;
+pub const BYTES_PER_PATCH: u64 = 8 + 8 + 8 + 1 + 1 + size_of::<PatchSlot>() as u64 + 2 + 4 * 13;
 /// Bytes one world holds per carrier: the carrier with its patch and index link
-/// (`Carrier`, 48), its reward credit and its place in the turn order.
-pub const BYTES_PER_CARRIER: u64 = 48 + 8 + 8 + 4 + 4 + 1;
+/// (`Carrier`), its reward credit and its place in the turn order.
+pub const BYTES_PER_CARRIER: u64 = size_of::<Carrier>() as u64 + 8 + 8 + 4 + 4 + 1;
 /// Bytes per active demand (the demand and its log record).
 pub const BYTES_PER_DEMAND: u64 = 64 + 56;
 
@@ -88,11 +90,13 @@ fn human(bytes: u128) -> String {
 mod tests {
     use super::*;
 
-    /// The estimate's per-entry sizes are the structs' own.
+    /// The sizes the estimate takes from the structs, and the docs state: a carrier with
+    /// its index entries in 48 bytes, a patch's slot in 8.
     #[test]
     fn entry_sizes_are_those_of_the_structs() {
-        assert_eq!(std::mem::size_of::<crate::fleet::Carrier>(), 48);
-        assert_eq!(std::mem::size_of::<crate::fleet::PatchSlot>(), 4 + 4);
+        assert_eq!(size_of::<Carrier>(), 48);
+        assert_eq!(size_of::<PatchSlot>(), 4 + 4);
+        assert_eq!(BYTES_PER_CARRIER, 73);
     }
 
     #[test]

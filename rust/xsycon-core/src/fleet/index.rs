@@ -251,9 +251,9 @@ impl Fleet {
     }
 
     /// Before the `k`-th turn of this tick's order in a large world: prefetch the carrier
-    /// of turn k + PREFETCH_FAR (its state with its patch and link, and its move counter, which a move
-    /// increments: 400 kB at 100,000 carriers, evicted from L2 between two turns of the
-    /// 16 carriers of a line) and the neighbourhood of the carrier of turn
+    /// of turn k + PREFETCH_FAR (its state with its patch and link, and its move counter,
+    /// which a move increments: 400 kB at 100,000 carriers, evicted from L2 between two
+    /// turns of the 16 carriers of a line) and the neighbourhood of the carrier of turn
     /// k + PREFETCH_NEAR (the rows above, at and below its patch in every per-patch array a
     /// turn reads). Those carriers have not moved yet, so the addresses are exact.
     #[inline]
