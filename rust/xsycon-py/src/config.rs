@@ -1,0 +1,162 @@
+//! `Config`: a validated model configuration, and TOML values to and from Python.
+
+use crate::convert::{to_py_err, type_name, ConfigError};
+
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::path::PathBuf;
+use xsycon_core::{env, Config};
+
+pub(crate) fn py_to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
+    if let Ok(b) = obj.cast::<pyo3::types::PyBool>() {
+        return Ok(toml::Value::Boolean(b.is_true()));
+    }
+    if let Ok(i) = obj.extract::<i64>() {
+        if obj.is_instance_of::<pyo3::types::PyInt>() || obj.hasattr("__index__")? {
+            return Ok(toml::Value::Integer(i));
+        }
+    }
+    if let Ok(f) = obj.extract::<f64>() {
+        return Ok(toml::Value::Float(f));
+    }
+    if let Ok(s) = obj.extract::<String>() {
+        return Ok(toml::Value::String(s));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let mut t = toml::Table::new();
+        for (k, v) in d.iter() {
+            let k: String = k.extract()?;
+            let sub = format!("{key}.{k}");
+            t.insert(k, py_to_toml(&v, &sub)?);
+        }
+        return Ok(toml::Value::Table(t));
+    }
+    if let Ok(l) = obj.cast::<PyList>() {
+        return Ok(toml::Value::Array(l.iter().map(|v| py_to_toml(&v, key)).collect::<PyResult<_>>()?));
+    }
+    Err(ConfigError::new_err(format!("key `{key}`: cannot use a value of type {} in a config", type_name(obj))))
+}
+
+pub(crate) fn toml_to_py<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        toml::Value::String(s) => s.into_pyobject(py)?.into_any(),
+        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
+        toml::Value::Float(f) => f.into_pyobject(py)?.into_any(),
+        toml::Value::Boolean(b) => pyo3::types::PyBool::new(py, *b).to_owned().into_any(),
+        toml::Value::Datetime(d) => d.to_string().into_pyobject(py)?.into_any(),
+        toml::Value::Array(a) => {
+            PyList::new(py, a.iter().map(|x| toml_to_py(py, x)).collect::<PyResult<Vec<_>>>()?)?.into_any()
+        }
+        toml::Value::Table(t) => {
+            let d = PyDict::new(py);
+            for (k, x) in t {
+                d.set_item(k, toml_to_py(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+pub(crate) fn overrides_from(overrides: Option<&Bound<'_, PyDict>>) -> PyResult<toml::Table> {
+    let mut items = Vec::new();
+    if let Some(d) = overrides {
+        for (k, v) in d.iter() {
+            let k: String = k.extract()?;
+            let value = py_to_toml(&v, &k)?;
+            items.push((k, value));
+        }
+    }
+    Ok(xsycon_core::config::overrides_table(items))
+}
+
+/// A validated model configuration. Field names are SPEC's parameter names; read them
+/// as attributes (`cfg.kappa`, `cfg.reward["team"]`).
+#[pyclass(name = "Config", module = "xsycon_env._core", frozen, from_py_object)]
+#[derive(Clone)]
+pub(crate) struct PyConfig {
+    pub(crate) inner: Config,
+}
+
+#[pymethods]
+impl PyConfig {
+    /// Load `path` (a TOML file of overrides; None = the paper defaults) and apply
+    /// `overrides` (a dict; nested dicts or dotted keys reach `observation`/`reward`).
+    #[staticmethod]
+    #[pyo3(signature = (path=None, overrides=None))]
+    fn load(path: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<PyConfig> {
+        let over = overrides_from(overrides)?;
+        Config::load(path.as_deref(), over).map(|inner| PyConfig { inner }).map_err(to_py_err)
+    }
+
+    /// Parse a TOML document of overrides over the paper defaults.
+    #[staticmethod]
+    fn from_toml(text: &str) -> PyResult<PyConfig> {
+        let t: toml::Table = text.parse().map_err(|e| ConfigError::new_err(format!("{e}")))?;
+        Config::from_table(t).map(|inner| PyConfig { inner }).map_err(to_py_err)
+    }
+
+    /// A copy with some keys changed (validated).
+    #[pyo3(signature = (**overrides))]
+    fn replace(&self, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<PyConfig> {
+        let mut t: toml::Table = self.inner.to_toml().parse().expect("own toml parses");
+        xsycon_core::config::merge_tables(&mut t, overrides_from(overrides)?);
+        Config::from_table(t).map(|inner| PyConfig { inner }).map_err(to_py_err)
+    }
+
+    /// Every key and value, as a dict (nested for `observation` and `reward`).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        toml_to_py(py, &toml::Value::try_from(&self.inner).expect("config serialises"))
+    }
+
+    /// Every key and value, as a TOML document that loads back to this config.
+    fn to_toml(&self) -> String {
+        self.inner.to_toml()
+    }
+
+    fn __getattr__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        let v = toml::Value::try_from(&self.inner).expect("config serialises");
+        match v.get(name) {
+            Some(x) => toml_to_py(py, x),
+            None => Err(pyo3::exceptions::PyAttributeError::new_err(format!("Config has no key `{name}`"))),
+        }
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.extract::<PyConfig>().map(|o| o.inner == self.inner).unwrap_or(false)
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let ctor = slf.get_type().getattr("from_toml")?;
+        Ok((ctor, (slf.get().inner.to_toml(),)))
+    }
+
+    fn __repr__(&self) -> String {
+        let d = Config::default();
+        let a: toml::Table = self.inner.to_toml().parse().expect("toml");
+        let b: toml::Table = d.to_toml().parse().expect("toml");
+        let diff: Vec<String> =
+            a.iter().filter(|(k, v)| b.get(*k) != Some(v)).map(|(k, v)| format!("{k}={v}")).collect();
+        format!("Config({})", diff.join(", "))
+    }
+
+    #[getter]
+    fn observation_size(&self) -> usize {
+        env::observation_size(&self.inner)
+    }
+    #[getter]
+    fn observation_names(&self) -> Vec<String> {
+        env::observation_names(&self.inner)
+    }
+}
+
+pub(crate) fn config_of(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Config> {
+    match obj {
+        None => Ok(Config::default()),
+        Some(o) if o.is_none() => Ok(Config::default()),
+        Some(o) => o
+            .extract::<PyConfig>()
+            .map(|c| c.inner)
+            .map_err(|_| PyTypeError::new_err(format!("config: expected an xsycon_env Config, got {}", type_name(o)))),
+    }
+}
