@@ -1,0 +1,104 @@
+//! The sweep file's rules on real files: resume, refusal, torn and damaged rows, caps.
+
+use super::*;
+
+/// A small, fast sweep file in a fresh temporary folder: 2 settings x 3 seeds.
+fn sweep_dir(name: &str, extra: &str) -> (PathBuf, PathBuf) {
+    let dir = std::env::temp_dir().join(format!("xsycon-sweep-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("sweep.toml");
+    std::fs::write(
+        &spec,
+        format!("max_ticks = 50\nnum_carriers = 5\n{extra}[sweep]\nseeds = 3\n[sweep.grid]\nkappa = [0.5, 1.6]\n"),
+    )
+    .unwrap();
+    (spec, dir.join("runs.csv"))
+}
+
+fn run(spec: &Path, out: &Path, resume: bool, force: bool) -> Result<SweepReport> {
+    let s = SweepSpec::load(spec)?;
+    let opts = SweepOptions { out: out.to_path_buf(), jobs: 2, resume, force };
+    run_sweep(&s, &opts, |_, _| ControlFlow::Continue(()))
+}
+
+fn err(text: &str) -> String {
+    let dir = std::env::temp_dir();
+    SweepSpec::from_table(text.parse().unwrap(), &dir).unwrap_err().to_string()
+}
+
+#[test]
+fn a_torn_last_row_is_dropped_and_run_again() {
+    let (spec, out) = sweep_dir("torn", "");
+    run(&spec, &out, false, false).unwrap();
+    let full = std::fs::read(&out).unwrap();
+    // Cut the file in the middle of the last row's last field, as a kill would.
+    std::fs::write(&out, &full[..full.len() - 5]).unwrap();
+    let r = run(&spec, &out, true, false).unwrap();
+    assert_eq!((r.torn_rows_dropped, r.skipped, r.written), (1, 5, 1));
+    assert_eq!(std::fs::read(&out).unwrap(), full, "resumed file equals the uninterrupted one");
+}
+
+#[test]
+fn resume_refuses_a_file_made_by_a_changed_sweep() {
+    let (spec, out) = sweep_dir("changed", "");
+    run(&spec, &out, false, false).unwrap();
+    let before = std::fs::read(&out).unwrap();
+    let (changed, _) = sweep_dir("changed2", "hazard = 0.1\n");
+    std::fs::copy(&changed, &spec).unwrap();
+    let e = run(&spec, &out, true, false).unwrap_err().to_string();
+    assert!(e.contains("different sweep") && e.contains("hazard"), "{e}");
+    assert_eq!(std::fs::read(&out).unwrap(), before, "a refused resume leaves the file alone");
+}
+
+#[test]
+fn an_existing_file_is_kept_unless_resume_or_force() {
+    let (spec, out) = sweep_dir("exists", "");
+    run(&spec, &out, false, false).unwrap();
+    let before = std::fs::read(&out).unwrap();
+    let e = run(&spec, &out, false, false).unwrap_err().to_string();
+    assert!(e.contains("--resume") && e.contains("--force"), "{e}");
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+    let r = run(&spec, &out, true, false).unwrap();
+    assert_eq!((r.skipped, r.written), (6, 0));
+    let r = run(&spec, &out, false, true).unwrap();
+    assert_eq!((r.skipped, r.written), (0, 6));
+    assert_eq!(std::fs::read(&out).unwrap(), before, "same sweep, same bytes");
+}
+
+#[test]
+fn a_header_alone_is_nothing_to_keep() {
+    let (spec, out) = sweep_dir("header", "");
+    let columns = SweepSpec::load(&spec).unwrap().columns().join(",");
+    std::fs::write(&out, format!("{columns}\n")).unwrap();
+    let r = run(&spec, &out, false, false).unwrap();
+    assert_eq!(r.written, 6, "overwritten without --force: it held no rows");
+}
+
+#[test]
+fn a_damaged_middle_row_is_an_error_not_a_silent_skip() {
+    let (spec, out) = sweep_dir("damaged", "");
+    run(&spec, &out, false, false).unwrap();
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines[2] = "0.5,1";
+    std::fs::write(&out, lines.join("\n") + "\n").unwrap();
+    let e = run(&spec, &out, true, false).unwrap_err().to_string();
+    assert!(e.contains("row 3") && e.contains("damaged"), "{e}");
+}
+
+#[test]
+fn seeds_and_grids_are_checked_before_anything_is_allocated() {
+    assert!(err("[sweep]\nseeds = []\n").contains("empty list"));
+    assert!(err("[sweep]\nseeds = [1, 2, 1]\n").contains("seed 1 twice"));
+    assert!(err("[sweep]\nseeds = 2\n[sweep.grid]\nkappa = [0.5, 0.50]\n").contains("twice"));
+    assert!(err("[sweep]\nseeds = 9223372036854775807\n").contains("more than one sweep may have"));
+    let e = err("[sweep]\nseeds = 5000000\n[sweep.grid]\nkappa = [0.5, 0.8, 1.2, 1.6]\n");
+    assert!(e.contains("20000000 runs"), "{}", &e[..e.len().min(300)]);
+    let spec = SweepSpec::from_table("[sweep]\nseeds = 2\n".parse().unwrap(), &std::env::temp_dir()).unwrap();
+    assert!(spec.clone().with_seed_count(1_000_000_000_000).is_err());
+    assert!(spec.clone().with_seed_count(0).is_err());
+    assert_eq!(spec.with_seed_count(4).unwrap().seeds, vec![1, 2, 3, 4]);
+    let e = seed_range(u64::MAX, 2).unwrap_err().to_string();
+    assert!(e.contains("largest seed"), "{e}");
+}
