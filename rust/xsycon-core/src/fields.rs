@@ -82,12 +82,12 @@ simd_dispatch!(
     decay_hazard_into, decay_hazard_into_avx512, decay_hazard_into_avx2, decay_hazard_into_body, (src: &[f64], dst: &mut [f64], keep: f64, blocked: &[bool], hz_source: f64)
 );
 simd_dispatch!(
-    /// [`diffuse`] with moore8 and the new field's sums; see [`diffuse_moore8_with_sums_body`].
+    /// [`diffuse`] with moore8 and the new field's sums; see `diffuse_moore8_with_sums_body`.
     diffuse_moore8_with_sums, diffuse_moore8_with_sums_avx512, diffuse_moore8_with_sums_avx2, diffuse_moore8_with_sums_body, (v: &mut [f64], width: usize, d: f64, scratch: &mut DiffusionScratch) -> (f64, f64)
 );
 simd_dispatch!(
     /// Diffuse field `v` (row-major, `width` columns) in place with share `d` (SPEC 4.5);
-    /// see [`diffuse_body`].
+    /// see `diffuse_body`.
     diffuse, diffuse_avx512, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
 );
 

@@ -180,7 +180,7 @@ pub struct Fleet {
 #[derive(Debug, Clone)]
 pub struct Failures {
     pub failed: Vec<bool>,
-    /// Carrier i moves only on ticks t with (t + i) % period[i] == 0.
+    /// Carrier i moves only on ticks t with `(t + i) % period[i] == 0`.
     pub period: Vec<u32>,
     p_fail: f64,
     p_repair: f64,

@@ -3,7 +3,7 @@
 //! stepped in parallel ([`VecWorlds`]). Both the PettingZoo ParallelEnv and the
 //! vector env use these, so they agree by construction.
 //!
-//! Sequential turns (the paper's turn order, one carrier at a time) are in [`turns`].
+//! Sequential turns (the paper's turn order, one carrier at a time) are in `turns`.
 //!
 //! Tick order: `reset` = setup plus the next tick's urgency, field and environment
 //! updates; `step` = moves (from the actions), service, statistics, ticks += 1, then
