@@ -1,0 +1,101 @@
+//! The config's defaults (SPEC 2), its parsing and validation, and the bounds that keep
+//! every size, radius and output finite.
+
+use super::*;
+
+#[test]
+fn defaults_are_spec_section_2() {
+    let c = Config::default();
+    assert_eq!((c.world_width, c.world_height), (33, 33));
+    assert_eq!((c.diff_de, c.decay_de, c.leak_de, c.de_cap), (0.2, 0.02, 0.01, 25.0));
+    assert_eq!((c.diff_hz, c.decay_hz, c.hz_source), (0.05, 0.01, 12.0));
+    assert_eq!((c.s0, c.alpha, c.u_growth, c.u_max, c.beacon_bonus), (1.0, 0.3, 0.05, 10.0, 4.0));
+    assert_eq!((c.kappa, c.crowd_penalty, c.tie_noise), (0.5, 0.15, 0.01));
+    assert_eq!((c.separation_radius, c.sidestep_deg, c.wander_prob), (0.8, 30.0, 0.1));
+    assert_eq!((c.service_rate, c.service_radius), (1.0, 2.0));
+    assert_eq!((c.required_time_base, c.required_time_spread, c.miss_cutoff), (60, 60, 700));
+    assert_eq!((c.num_carriers, c.p_new_de, c.max_active_des, c.initial_des), (25, 0.03, 30, 2));
+    assert_eq!((c.hazard, c.initial_hazard_share, c.p_hazard_change, c.hazard_gap_share), (0.2, 0.6, 0.02, 0.05));
+    assert_eq!((c.max_ticks, c.de_quota), (5000, 300));
+    assert_eq!(c.diffusion, Diffusion::Moore8);
+    assert_eq!(c.run_end, RunEnd::Report);
+}
+
+fn err_of(over: &str) -> String {
+    let t: toml::Table = over.parse().unwrap();
+    Config::from_table(t).unwrap_err().to_string()
+}
+
+#[test]
+fn unknown_key_is_named() {
+    let e = err_of("kapa = 1.0");
+    assert!(e.contains("`kapa`") && e.contains("did you mean `kappa`?"), "{e}");
+    assert!(!e.contains("world_width"), "lists every key instead of the nearest: {e}");
+    let e = err_of("[reward]\nteem = true");
+    assert!(e.contains("reward.teem") || e.contains("`teem`"), "{e}");
+    assert!(e.contains("did you mean `reward.team`?"), "{e}");
+}
+
+#[test]
+fn wrong_type_names_key() {
+    let e = err_of("kappa = \"high\"");
+    assert!(e.contains("kappa") && e.contains("a number") && !e.contains("f64"), "{e}");
+}
+
+#[test]
+fn out_of_range_names_key_value_and_range() {
+    let e = err_of("p_new_de = 1.5");
+    assert!(e.contains("p_new_de") && e.contains("1.5") && e.contains("[0, 1]"), "{e}");
+    assert!(err_of("world_width = 2").contains("world_width"));
+    assert!(err_of("service_radius = -1.0").contains("service_radius"));
+    assert!(err_of("num_carriers = 5000").contains("num_carriers"));
+    assert!(err_of("[reward]\nteam = 3").contains("reward.team"));
+    assert!(err_of("required_time_base = 4294967295").contains("required_time_spread"));
+}
+
+#[test]
+fn overrides_parse_values_and_dotted_keys() {
+    let (k, v) = parse_override("kappa=1.2").unwrap();
+    assert_eq!((k.as_str(), v.as_float()), ("kappa", Some(1.2)));
+    let (_, v) = parse_override("diffusion=vonneumann4").unwrap();
+    assert_eq!(v.as_str(), Some("vonneumann4"));
+    let t = overrides_table([parse_override("reward.team=true").unwrap()]);
+    let c = Config::from_table(t).unwrap();
+    assert!(c.reward.team);
+    assert!(parse_override("kappa").is_err());
+}
+
+#[test]
+fn toml_round_trip() {
+    let c = Config::default();
+    let t: toml::Table = c.to_toml().parse().unwrap();
+    assert_eq!(Config::from_table(t).unwrap(), c);
+}
+
+#[test]
+fn sizes_and_radii_are_bounded_by_the_world() {
+    let e = err_of("service_radius = 3e9");
+    assert!(e.contains("service_radius") && e.contains("diagonal") && e.contains("3e9"), "{e}");
+    assert!(err_of("separation_radius = 1e300").contains("1e300"));
+    assert!(err_of("max_active_des = 4294967295").contains("number of patches"));
+    assert!(err_of("initial_des = 1000\nmax_active_des = 1000").contains("initial_des"));
+    // The world's diagonal itself is allowed and must not break the spatial lookup.
+    let c = Config::from_table("service_radius = 46.0\nseparation_radius = 46.0".parse().unwrap()).unwrap();
+    let mut sim = crate::Simulation::new(c, 1, false).unwrap();
+    for _ in 0..20 {
+        sim.step();
+    }
+}
+
+#[test]
+fn outputs_that_cannot_be_finite_float32_are_refused() {
+    assert!(err_of("[reward]\nwork = 1e39").contains("reward.work"));
+    assert!(err_of("[observation]\nfield_noise = 1e300").contains("observation.field_noise"));
+    assert!(err_of("hz_source = 1e300").contains("hz_source"));
+    assert!(err_of("s0 = 1e37").contains("phi_de"));
+    let e = err_of("s0 = 0.0\nalpha = 0.0\nbeacon_bonus = 0.0\n[observation]\nscale = \"normalized\"");
+    assert!(e.contains("observation.scale") && e.contains("divided"), "{e}");
+    // The paper's defaults are far inside every bound.
+    let c = Config::default();
+    assert!(c.phi_de_bound() < 1e5 && c.validate().is_ok());
+}
