@@ -494,6 +494,9 @@ impl Simulation {
 mod tests;
 
 #[cfg(test)]
+mod move_tests;
+
+#[cfg(test)]
 impl Simulation {
     /// Carry out `action` for carrier `i` now, outside the tick's turn order.
     pub(crate) fn action_turn_for_test(&mut self, i: usize, action: Action) {
