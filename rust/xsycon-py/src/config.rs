@@ -1,7 +1,6 @@
 //! `Config`: a validated model configuration, and TOML values to and from Python.
 
 use crate::convert::{to_py_err, type_name, ConfigError};
-
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};

@@ -2,8 +2,7 @@
 
 use crate::config::{config_of, PyConfig};
 use crate::convert::{detached, optional_seed, to_py_err, whole_arg};
-use crate::views;
-use crate::views::{advance, field, readonly, summary_of};
+use crate::views::{self, advance, field, readonly, summary_of};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;

@@ -2,7 +2,6 @@
 //! the columns of a sweep file.
 
 use crate::convert::{detached, to_py_err};
-
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

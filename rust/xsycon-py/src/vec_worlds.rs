@@ -4,7 +4,6 @@ use crate::config::config_of;
 use crate::convert::{actions_of, buffer_mut, detached, optional_seed, slice_mut, to_py_err, whole_arg};
 use crate::views::{summary_dict, summary_of};
 use crate::world::PyWorld;
-
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

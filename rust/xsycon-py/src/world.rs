@@ -2,8 +2,7 @@
 
 use crate::config::{config_of, PyConfig};
 use crate::convert::{actions_of, buffer_mut, detached, optional_seed, slice_mut, to_py_err};
-use crate::views;
-use crate::views::{field, summary_of};
+use crate::views::{self, field, summary_of};
 use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
