@@ -11,7 +11,9 @@ here, over a slice of the paper's grid (C = 10, 25, 50, 100 at p_new_de 0.03, ha
 0.15, kappa 1.2, `--seeds` seeds each; about a minute a commit under valgrind after the
 builds). It checks that both CSVs are byte-identical and prints both counts, their
 ratios and a cycle estimate (2 instructions a cycle, 20 cycles a mispredicted branch:
-a model, not a timing). valgrind runs the AVX2 kernels, not AVX-512.
+a model, not a timing). valgrind runs the AVX2 kernels, not AVX-512, and its branch
+model is a simple one that moves with the code's layout (inlining one function changed
+it by 70%): trust large differences in it, not small ones.
 """
 
 from __future__ import annotations
