@@ -186,7 +186,7 @@ impl Fleet {
     pub fn new(cfg: &Config, num_patches: usize, seed: u64, stations: Vec<u32>) -> Fleet {
         let c = cfg.num_carriers as usize;
         let failures = cfg.failures.as_ref().map(|f| Failures::new(f, c, seed));
-        let battery = cfg.battery.as_ref().map(|b| Battery::new(b, c, num_patches, &stations));
+        let battery = cfg.battery.as_ref().map(|b| Battery::new(b, c, num_patches, stations));
         let sensor = Sensor::of(cfg).map(|s| (s, stream(seed, Stream::Sensing)));
         Fleet {
             failures,

@@ -66,11 +66,11 @@ impl Failures {
 impl Battery {
     /// The rule's state for `c` carriers, full, on a world of `num_patches` patches (the
     /// way home is computed with the obstructed layer, [`Fleet::set_obstructed`]).
-    pub(super) fn new(b: &BatteryConfig, c: usize, num_patches: usize, stations: &[u32]) -> Battery {
+    pub(super) fn new(b: &BatteryConfig, c: usize, num_patches: usize, stations: Vec<u32>) -> Battery {
         Battery {
             charge: vec![b.capacity; c],
             returning: vec![false; c],
-            stations: stations.to_vec(),
+            stations,
             home: vec![u32::MAX; num_patches],
             cfg: b.clone(),
             used: 0.0,
