@@ -74,7 +74,11 @@ def browser(server, tmp_path_factory):
     downloads = tmp_path_factory.mktemp("downloads")
     opts.add_experimental_option("prefs", {"download.default_directory": str(downloads)})
     opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    # Chromium leaves its singleton-socket folder in TMPDIR when it exits; give it one that
+    # pytest cleans up, so test runs do not pile folders up in /tmp.
+    browser_tmp = tmp_path_factory.mktemp("chromium-tmp")
+    service = Service(DRIVER, env={**os.environ, "TMPDIR": str(browser_tmp)})
+    driver = webdriver.Chrome(service=service, options=opts)
     driver.set_page_load_timeout(30)
     # Headless chromium saves downloads only where told to.
     driver.execute_cdp_cmd("Browser.setDownloadBehavior", {"behavior": "allow", "downloadPath": str(downloads)})

@@ -2,18 +2,18 @@
 
 use super::*;
 
-/// A small, fast sweep file in a fresh temporary folder: 2 settings x 3 seeds.
-fn sweep_dir(name: &str, extra: &str) -> (PathBuf, PathBuf) {
-    let dir = std::env::temp_dir().join(format!("xsycon-sweep-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let spec = dir.join("sweep.toml");
+/// A small, fast sweep file (2 settings x 3 seeds) in a fresh temporary folder, removed
+/// when the returned guard is dropped at the end of the test.
+fn sweep_dir(extra: &str) -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let dir = tempfile::Builder::new().prefix("xsycon-sweep-test-").tempdir().unwrap();
+    let spec = dir.path().join("sweep.toml");
     std::fs::write(
         &spec,
         format!("max_ticks = 50\nnum_carriers = 5\n{extra}[sweep]\nseeds = 3\n[sweep.grid]\nkappa = [0.5, 1.6]\n"),
     )
     .unwrap();
-    (spec, dir.join("runs.csv"))
+    let out = dir.path().join("runs.csv");
+    (dir, spec, out)
 }
 
 fn run(spec: &Path, out: &Path, resume: bool, force: bool) -> Result<SweepReport> {
@@ -29,7 +29,7 @@ fn err(text: &str) -> String {
 
 #[test]
 fn a_torn_last_row_is_dropped_and_run_again() {
-    let (spec, out) = sweep_dir("torn", "");
+    let (_dir, spec, out) = sweep_dir("");
     run(&spec, &out, false, false).unwrap();
     let full = std::fs::read(&out).unwrap();
     // Cut the file in the middle of the last row's last field, as a kill would.
@@ -41,10 +41,10 @@ fn a_torn_last_row_is_dropped_and_run_again() {
 
 #[test]
 fn resume_refuses_a_file_made_by_a_changed_sweep() {
-    let (spec, out) = sweep_dir("changed", "");
+    let (_dir, spec, out) = sweep_dir("");
     run(&spec, &out, false, false).unwrap();
     let before = std::fs::read(&out).unwrap();
-    let (changed, _) = sweep_dir("changed2", "hazard = 0.1\n");
+    let (_changed_dir, changed, _) = sweep_dir("hazard = 0.1\n");
     std::fs::copy(&changed, &spec).unwrap();
     let e = run(&spec, &out, true, false).unwrap_err().to_string();
     assert!(e.contains("different sweep") && e.contains("hazard"), "{e}");
@@ -53,7 +53,7 @@ fn resume_refuses_a_file_made_by_a_changed_sweep() {
 
 #[test]
 fn an_existing_file_is_kept_unless_resume_or_force() {
-    let (spec, out) = sweep_dir("exists", "");
+    let (_dir, spec, out) = sweep_dir("");
     run(&spec, &out, false, false).unwrap();
     let before = std::fs::read(&out).unwrap();
     let e = run(&spec, &out, false, false).unwrap_err().to_string();
@@ -68,7 +68,7 @@ fn an_existing_file_is_kept_unless_resume_or_force() {
 
 #[test]
 fn a_header_alone_is_nothing_to_keep() {
-    let (spec, out) = sweep_dir("header", "");
+    let (_dir, spec, out) = sweep_dir("");
     let columns = SweepSpec::load(&spec).unwrap().columns().join(",");
     std::fs::write(&out, format!("{columns}\n")).unwrap();
     let r = run(&spec, &out, false, false).unwrap();
@@ -77,7 +77,7 @@ fn a_header_alone_is_nothing_to_keep() {
 
 #[test]
 fn a_damaged_middle_row_is_an_error_not_a_silent_skip() {
-    let (spec, out) = sweep_dir("damaged", "");
+    let (_dir, spec, out) = sweep_dir("");
     run(&spec, &out, false, false).unwrap();
     let text = std::fs::read_to_string(&out).unwrap();
     let mut lines: Vec<&str> = text.lines().collect();
