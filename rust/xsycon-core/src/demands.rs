@@ -5,8 +5,8 @@ use crate::fleet::Fleet;
 use crate::metrics::Metrics;
 use crate::rng::{stream, SimRng, Stream};
 use crate::scenario::HotspotsConfig;
+use crate::shuffle::Shuffle;
 use crate::torus::Torus;
-use rand::seq::SliceRandom;
 use rand::RngExt;
 
 /// An active demand (SPEC 5.1).
@@ -43,6 +43,8 @@ pub struct Demands {
     pub(crate) has_demand: Vec<bool>,
     next_id: u32,
     order: Vec<u32>,
+    /// The service order's shuffle, planned for max_active_des demands.
+    order_shuffle: Shuffle,
     nearby: Vec<u32>,
     pub(crate) placed: Vec<PlacedSource>,
     /// Draws of the intermittent beacons (`[beacons] fire_prob < 1`).
@@ -72,6 +74,7 @@ impl Demands {
             has_demand: vec![false; torus.num_patches()],
             next_id: 0,
             order: Vec::new(),
+            order_shuffle: Shuffle::new(cfg.max_active_des as usize),
             nearby: Vec::new(),
             placed,
             beacon_rng: cfg.beacons.as_ref().map(|_| stream(seed, Stream::Beacons)),
@@ -224,7 +227,7 @@ impl Demands {
         let mut order = std::mem::take(&mut self.order);
         order.clear();
         order.extend(0..self.active.len() as u32);
-        order.shuffle(rng);
+        self.order_shuffle.shuffle(&mut order, rng);
         let mut nearby = std::mem::take(&mut self.nearby);
         let mut any_ended = false;
         for &k in &order {

@@ -6,6 +6,7 @@ use crate::error::{Error, Result};
 use crate::metrics::Coverage;
 use crate::rng::{stream, SimRng, Stream};
 use crate::sensing::Sensor;
+use crate::shuffle::Shuffle;
 use crate::torus::Torus;
 use rand::RngExt;
 
@@ -170,6 +171,7 @@ pub struct Fleet {
     pub(crate) patches: Vec<PatchSlot>,
     /// This tick's turn order (SPEC 6.4).
     pub(crate) order: Vec<u32>,
+    order_shuffle: Shuffle,
     turns: Turns,
     /// `[failures]`: which carriers are down, their move periods, the failure stream.
     pub(crate) failures: Option<Failures>,
@@ -195,6 +197,7 @@ impl Fleet {
             carriers: Vec::with_capacity(c),
             patches: vec![PatchSlot::EMPTY; num_patches],
             order: (0..c as u32).collect(),
+            order_shuffle: Shuffle::new(c),
             turns: Turns {
                 sidestep_right: Turn::degrees(cfg.sidestep_deg),
                 sidestep_left: Turn::degrees(-cfg.sidestep_deg),
@@ -251,8 +254,7 @@ impl Fleet {
 
     /// A fresh random turn order (SPEC 6.4).
     pub(crate) fn shuffle_order(&mut self, rng: &mut SimRng) {
-        use rand::seq::SliceRandom;
-        self.order.shuffle(rng);
+        self.order_shuffle.shuffle(&mut self.order, rng);
     }
 
     // ---- motion (SPEC 7) -------------------------------------------------------

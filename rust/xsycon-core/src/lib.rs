@@ -22,6 +22,7 @@ pub mod runner;
 pub mod scale;
 pub mod scenario;
 pub mod sensing;
+pub mod shuffle;
 pub mod sim;
 pub mod sweep;
 pub mod torus;
