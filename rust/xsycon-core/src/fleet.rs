@@ -11,6 +11,7 @@ use crate::torus::Torus;
 use rand::RngExt;
 
 mod index;
+use index::Separation;
 mod rules;
 
 pub use rules::{Battery, Failures};
@@ -316,6 +317,7 @@ impl Fleet {
     /// Every carrier's greedy turn in this tick's order (SPEC 6.4, 7); in a large world
     /// (`prefetch`) each turn first prefetches what the coming turns will read.
     pub(crate) fn greedy_turns(&mut self, cx: &mut TurnContext<'_>, prefetch: bool) {
+        let sep = Separation::new(cx.torus, cx.cfg.separation_radius);
         if prefetch {
             if !self.has_turn_rules() {
                 // SPEC 7.1's coverage bumps, all before the moves: each carrier's patch at
@@ -327,18 +329,19 @@ impl Fleet {
             let mut blocks = index::BlocksAhead::new(cx.torus, self);
             for k in 0..self.order.len() {
                 self.prefetch_turn(k, cx, &mut blocks);
-                self.greedy_turn_in(self.order[k] as usize, cx, Some(blocks.of(k)));
+                self.greedy_turn_in(self.order[k] as usize, cx, &sep, Some(blocks.of(k)));
             }
         } else {
             for k in 0..self.order.len() {
-                self.greedy_turn_in(self.order[k] as usize, cx, None);
+                self.greedy_turn_in(self.order[k] as usize, cx, &sep, None);
             }
         }
     }
 
     /// The greedy X-SYCON controller's turn for carrier `i` (SPEC 7).
     pub(crate) fn greedy_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) {
-        self.greedy_turn_in(i, cx, None);
+        let sep = Separation::new(cx.torus, cx.cfg.separation_radius);
+        self.greedy_turn_in(i, cx, &sep, None);
     }
 
     /// [`Fleet::greedy_turn`], in a large world (src/scale.rs) with the carrier's 3 x 3
@@ -347,12 +350,12 @@ impl Fleet {
     /// way. A large world's turns also had their coverage bumps made before the moves and
     /// read the utility the look-ahead made.
     #[inline(always)]
-    fn greedy_turn_in(&mut self, i: usize, cx: &mut TurnContext<'_>, block: Option<&[u32; 9]>) {
+    fn greedy_turn_in(&mut self, i: usize, cx: &mut TurnContext<'_>, sep: &Separation, block: Option<&[u32; 9]>) {
         let large = block.is_some();
         if !self.begin_turn(i, cx, large) {
             return;
         }
-        if self.crowded_in(cx.torus, i, cx.cfg.separation_radius, block) {
+        if self.crowded_in(cx.torus, i, sep, block) {
             self.sidestep(i, cx);
             return;
         }

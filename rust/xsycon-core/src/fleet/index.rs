@@ -48,23 +48,43 @@ fn prefetch_address<T>(at: *const T) {
     let _ = at;
 }
 
-/// For a radius below one patch: the columns and rows (bits 0, 1, 2 for offsets -1, 0, +1)
-/// of the 3 x 3 block around (x, y)'s patch that can hold a point within `radius` of it:
-/// the patch and, on each axis, the neighbour on the side the point is within `radius` of
-/// (taken a hair early, which can only add a patch whose carriers then fail the distance
-/// test). None for larger radii and worlds narrower than 3.
-#[inline]
-fn block_box(torus: &Torus, x: f64, y: f64, radius: f64) -> Option<(u32, u32)> {
-    if !(0.0..1.0).contains(&radius) || torus.width < 3 || torus.height < 3 {
-        return None;
+/// SPEC 7.2's separation check for one radius in one world, with what does not depend on
+/// the carrier computed once: a tick's turns share it instead of each recomputing it
+/// (some ten instructions of every turn).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Separation {
+    radius: f64,
+    r2: f64,
+    /// For a radius below one patch (and worlds at least 3 wide and high): the offsets
+    /// within a patch below and above which a point is within the radius of the left
+    /// (lower) and right (upper) neighbour, see [`Separation::block_box`].
+    sides: Option<(f64, f64)>,
+}
+
+impl Separation {
+    pub(crate) fn new(torus: &Torus, radius: f64) -> Separation {
+        // Taken a hair early, which can only add a patch whose carriers then fail the
+        // distance test.
+        const HAIR: f64 = 1e-9;
+        let small = (0.0..1.0).contains(&radius) && torus.width >= 3 && torus.height >= 3;
+        let sides = small.then_some((radius - 0.5 + HAIR, 0.5 - radius - HAIR));
+        Separation { radius, r2: radius * radius, sides }
     }
-    const HAIR: f64 = 1e-9;
-    // From the offset f within [-0.5, 0.5) of the patch centre.
-    let side = |v: f64| {
-        let f = v - floor_i32(v + 0.5) as f64;
-        2 | (f < radius - 0.5 + HAIR) as u32 | ((f > 0.5 - radius - HAIR) as u32) << 2
-    };
-    Some((side(x), side(y)))
+
+    /// For a radius below one patch: the columns and rows (bits 0, 1, 2 for offsets -1, 0,
+    /// +1) of the 3 x 3 block around (x, y)'s patch that can hold a point within the radius
+    /// of it: the patch and, on each axis, the neighbour on the side the point is within
+    /// the radius of. None for larger radii and worlds narrower than 3.
+    #[inline(always)]
+    fn block_box(&self, x: f64, y: f64) -> Option<(u32, u32)> {
+        let (lo, hi) = self.sides?;
+        // From the offset f within [-0.5, 0.5) of the patch centre.
+        let side = |v: f64| {
+            let f = v - floor_i32(v + 0.5) as f64;
+            2 | (f < lo) as u32 | ((f > hi) as u32) << 2
+        };
+        Some((side(x), side(y)))
+    }
 }
 
 impl Fleet {
@@ -177,10 +197,11 @@ impl Fleet {
 
     /// Whether a carrier other than `exclude` is within `radius` of (x, y) (distance <=).
     pub(super) fn any_carrier_within(&self, torus: &Torus, x: f64, y: f64, radius: f64, exclude: u32) -> bool {
-        match block_box(torus, x, y, radius) {
+        let sep = Separation::new(torus, radius);
+        match sep.block_box(x, y) {
             Some((columns, rows)) => {
                 let here = torus.patch_of(x, y);
-                self.any_in_block(torus, here, &torus.block9[here], columns, rows, x, y, radius * radius, exclude)
+                self.any_in_block(torus, here, &torus.block9[here], columns, rows, x, y, sep.r2, exclude)
             }
             None => self.visit_within(torus, x, y, radius, |j| j != exclude),
         }
@@ -189,24 +210,24 @@ impl Fleet {
     /// Whether another carrier is within `radius` of carrier `i` (distance <=): SPEC 7.2's
     /// separation check, once per turn (its patch is known: no index to compute).
     pub fn crowded(&self, torus: &Torus, i: usize, radius: f64) -> bool {
-        self.crowded_in(torus, i, radius, None)
+        self.crowded_in(torus, i, &Separation::new(torus, radius), None)
     }
 
     /// [`Fleet::crowded`], with the carrier's 3 x 3 block as computed ahead (a large
     /// world's turn, [`Fleet::greedy_turns`]) or, without it, from the table.
     #[inline(always)]
-    pub(super) fn crowded_in(&self, torus: &Torus, i: usize, radius: f64, block: Option<&[u32; 9]>) -> bool {
+    pub(super) fn crowded_in(&self, torus: &Torus, i: usize, sep: &Separation, block: Option<&[u32; 9]>) -> bool {
         let c = &self.carriers[i];
-        match block_box(torus, c.x, c.y, radius) {
+        match sep.block_box(c.x, c.y) {
             Some((columns, rows)) => {
                 let here = self.carriers[i].patch as usize;
                 // The table row's address is formed either way (never read when a block is
                 // given): a select; a `match` here made a large world's turn 20 instructions
                 // longer (cachegrind).
                 let block = block.unwrap_or(&torus.block9[here]);
-                self.any_in_block(torus, here, block, columns, rows, c.x, c.y, radius * radius, i as u32)
+                self.any_in_block(torus, here, block, columns, rows, c.x, c.y, sep.r2, i as u32)
             }
-            None => self.any_carrier_within(torus, c.x, c.y, radius, i as u32),
+            None => self.any_carrier_within(torus, c.x, c.y, sep.radius, i as u32),
         }
     }
 
