@@ -146,3 +146,15 @@ def test_eval_in_the_papers_turn_order(tmp_path):
 def test_bench_prints_rates():
     r = cli("bench", "env")
     assert "agent-steps/s" in r.stdout and "dict API" in r.stdout
+
+
+def test_eval_finds_the_shipped_configs_from_another_folder(tmp_path):
+    """`configs/NAME` is the packaged config where the folder has no such file (a plain
+    install, run anywhere), for `eval` as for `run` and `sweep`."""
+    assert not (tmp_path / "configs").exists()
+    cli(
+        "eval", "configs/baseline.toml", "configs/ablations/beacon_off.toml", "--policy", "greedy",
+        "--episodes", "1", "--out", "ev", cwd=tmp_path,
+    )  # fmt: skip
+    names = {r["config"] for r in rows(tmp_path / "ev.csv")}
+    assert names == {"baseline", "beacon_off"}

@@ -319,9 +319,9 @@ def cmd_study(args: argparse.Namespace) -> int:
 def cmd_distill(args: argparse.Namespace) -> int:
     from baselines.distill import distill, rule_text
     from baselines.grid_eval import GREEDY_ONLY, grid_settings
-    from xsycon_env import config_path
+    from xsycon_env import config_path, find_config
 
-    config, _, settings = grid_settings(args.grid or config_path("paper_sweep.toml"))
+    config, _, settings = grid_settings(find_config(args.grid) if args.grid else config_path("paper_sweep.toml"))
     # A learned policy never reads greedy's keys: watch it once per setting of the others.
     distinct = list({tuple((k, v) for k, v in s.items() if k not in GREEDY_ONLY): None for s in settings})
     doc = distill(args.model, args.out, [dict(s) for s in distinct], config, max_leaves=args.leaves, ticks=args.ticks)
@@ -333,7 +333,13 @@ def cmd_distill(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from baselines.evaluate import evaluate_cli
+    from xsycon_env import find_config
 
+    # As in every other subcommand: `configs/NAME` is the shipped config when there is no
+    # such file here (a plain install, run from another folder).
+    args.configs = [str(find_config(c)) for c in args.configs]
+    if args.grid:
+        args.grid = str(find_config(args.grid))
     return evaluate_cli(args)
 
 
