@@ -11,9 +11,9 @@ use crate::torus::Torus;
 use rand::RngExt;
 
 mod index;
-use index::Separation;
 mod rules;
 
+use index::Separation;
 pub use rules::{Battery, Failures};
 
 /// "No carrier": the end of a patch's list in the spatial index.
@@ -172,6 +172,7 @@ pub struct Fleet {
     pub(crate) patches: Vec<PatchSlot>,
     /// This tick's turn order (SPEC 6.4).
     pub(crate) order: Vec<u32>,
+    /// The plan of that order's shuffle, for this many carriers (src/shuffle.rs).
     order_shuffle: Shuffle,
     turns: Turns,
     /// `[failures]`: which carriers are down, their move periods, the failure stream.
