@@ -103,47 +103,40 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    /// `plan` and rand's shuffle on 0..len from the same seed, `times` in a row (each from
+    /// the last permutation, as the turn order is): the same permutations, and the same
+    /// draws taken (the next value of both streams).
+    fn assert_same_as_rand(plan: &Shuffle, len: usize, seed: u64, times: usize) {
+        let (mut a, mut b) = (SimRng::seed_from_u64(seed), SimRng::seed_from_u64(seed));
+        let mut x: Vec<u32> = (0..len as u32).collect();
+        let mut y = x.clone();
+        for _ in 0..times {
+            x.shuffle(&mut a);
+            plan.shuffle(&mut y, &mut b);
+            assert_eq!(x, y, "len {len}, seed {seed}");
+        }
+        assert_eq!(a.next_u64(), b.next_u64(), "the same draws: len {len}, seed {seed}");
+    }
+
     #[test]
     fn the_same_permutations_and_draws_as_rands_shuffle() {
         let plan = Shuffle::new(300);
         for len in 0..=300usize {
             for seed in 0..20u64 {
-                let (mut a, mut b) = (SimRng::seed_from_u64(seed), SimRng::seed_from_u64(seed));
-                let mut x: Vec<u32> = (0..len as u32).collect();
-                let mut y = x.clone();
-                // Twice, the second from the first's permutation, as the turn order is.
-                for _ in 0..2 {
-                    x.shuffle(&mut a);
-                    plan.shuffle(&mut y, &mut b);
-                    assert_eq!(x, y, "len {len}, seed {seed}");
-                }
-                assert_eq!(a.next_u64(), b.next_u64(), "the same draws: len {len}, seed {seed}");
+                assert_same_as_rand(&plan, len, seed, 2);
             }
         }
     }
 
     #[test]
     fn longer_slices_than_planned_are_still_rands_shuffle() {
-        let plan = Shuffle::new(5);
-        let (mut a, mut b) = (SimRng::seed_from_u64(7), SimRng::seed_from_u64(7));
-        let mut x: Vec<u32> = (0..50).collect();
-        let mut y = x.clone();
-        x.shuffle(&mut a);
-        plan.shuffle(&mut y, &mut b);
-        assert_eq!(x, y);
+        assert_same_as_rand(&Shuffle::new(5), 50, 7, 1);
     }
 
     #[test]
     fn a_long_shuffle_matches_across_the_single_draw_steps() {
         // Past i = 65,535 a chunk holds one factor: every step draws and none divides.
-        let len = 70_000;
-        let plan = Shuffle::new(len);
-        let (mut a, mut b) = (SimRng::seed_from_u64(3), SimRng::seed_from_u64(3));
-        let mut x: Vec<u32> = (0..len as u32).collect();
-        let mut y = x.clone();
-        x.shuffle(&mut a);
-        plan.shuffle(&mut y, &mut b);
-        assert_eq!(x, y);
+        assert_same_as_rand(&Shuffle::new(70_000), 70_000, 3, 1);
     }
 
     #[test]
