@@ -132,6 +132,21 @@ pub(crate) struct TurnContext<'a> {
     pub moves: &'a mut [u32],
 }
 
+impl TurnContext<'_> {
+    /// What the greedy turns' unchecked reads rely on (fleet/index.rs): the world, the
+    /// fleet's spatial index and the fields have the same number of patches. Every patch
+    /// index a turn reads at comes from the world's tables or from a carrier's patch, all
+    /// below that number ([`Torus`]). Checked once per call into the turns.
+    fn check_sizes(&self, fleet: &Fleet) {
+        let n = self.torus.num_patches();
+        let same = fleet.patches.len() == n
+            && self.phi_de.len() == n
+            && self.phi_hz.len() == n
+            && self.utility.is_none_or(|u| u.len() == n);
+        assert!(same, "the turns' world ({n} patches), spatial index and fields differ in size");
+    }
+}
+
 /// A patch's entry in the spatial index: the head of the singly linked list of the
 /// carriers on it, their count, and whether the patch is obstructed (blocked, or a wall),
 /// side by side: a turn reads all three of the same patches, in a large world from one
@@ -318,6 +333,7 @@ impl Fleet {
     /// Every carrier's greedy turn in this tick's order (SPEC 6.4, 7); in a large world
     /// (`prefetch`) each turn first prefetches what the coming turns will read.
     pub(crate) fn greedy_turns(&mut self, cx: &mut TurnContext<'_>, prefetch: bool) {
+        cx.check_sizes(self);
         let sep = Separation::new(cx.torus, cx.cfg.separation_radius);
         if prefetch {
             if !self.has_turn_rules() {
@@ -329,20 +345,27 @@ impl Fleet {
             }
             let mut blocks = index::BlocksAhead::new(cx.torus, self);
             for k in 0..self.order.len() {
-                self.prefetch_turn(k, cx, &mut blocks);
-                self.greedy_turn_in(self.order[k] as usize, cx, &sep, Some(blocks.of(k)));
+                // SAFETY: the sizes are checked above; the blocks are the world's blocks of
+                // the carriers' patches (BlocksAhead).
+                unsafe {
+                    self.prefetch_turn(k, cx, &mut blocks);
+                    self.greedy_turn_in(self.order[k] as usize, cx, &sep, Some(blocks.of(k)));
+                }
             }
         } else {
             for k in 0..self.order.len() {
-                self.greedy_turn_in(self.order[k] as usize, cx, &sep, None);
+                // SAFETY: the sizes are checked above.
+                unsafe { self.greedy_turn_in(self.order[k] as usize, cx, &sep, None) };
             }
         }
     }
 
     /// The greedy X-SYCON controller's turn for carrier `i` (SPEC 7).
     pub(crate) fn greedy_turn(&mut self, i: usize, cx: &mut TurnContext<'_>) {
+        cx.check_sizes(self);
         let sep = Separation::new(cx.torus, cx.cfg.separation_radius);
-        self.greedy_turn_in(i, cx, &sep, None);
+        // SAFETY: the sizes are checked above.
+        unsafe { self.greedy_turn_in(i, cx, &sep, None) };
     }
 
     /// [`Fleet::greedy_turn`], in a large world (src/scale.rs) with the carrier's 3 x 3
@@ -350,13 +373,25 @@ impl Fleet {
     /// von Neumann neighbours are four of the block's patches, so the same patches either
     /// way. A large world's turns also had their coverage bumps made before the moves and
     /// read the utility the look-ahead made.
+    ///
+    /// # Safety
+    ///
+    /// `cx` passed [`TurnContext::check_sizes`] with this fleet, and `block`, if given, is
+    /// the world's 3 x 3 block of carrier `i`'s patch (`Torus::block9_of`).
     #[inline(always)]
-    fn greedy_turn_in(&mut self, i: usize, cx: &mut TurnContext<'_>, sep: &Separation, block: Option<&[u32; 9]>) {
+    unsafe fn greedy_turn_in(
+        &mut self,
+        i: usize,
+        cx: &mut TurnContext<'_>,
+        sep: &Separation,
+        block: Option<&[u32; 9]>,
+    ) {
         let large = block.is_some();
         if !self.begin_turn(i, cx, large) {
             return;
         }
-        if self.crowded_in(cx.torus, i, sep, block) {
+        // SAFETY: as this function's.
+        if unsafe { self.crowded_in(cx.torus, i, sep, block) } {
             self.sidestep(i, cx);
             return;
         }
@@ -373,15 +408,18 @@ impl Fleet {
         };
         for q in neighbours {
             let patch = q as usize;
-            let slot = self.patches[patch];
+            // SAFETY: `patch` is a neighbour from the world's block or table, so below its
+            // patch count, the length of the slots and the fields (`check_sizes`). These
+            // reads without a bounds check are some 2% of the paper's sweep.
+            let slot = unsafe { *self.patches.get_unchecked(patch) };
             if slot.is_obstructed() {
                 continue;
             }
             // SPEC 7.3's phi_de - kappa phi_hz, read from the utility the look-ahead made
             // (the same two operations) if there is one.
             let field_part = match (&mut self.sensor, utility) {
-                (None, Some(u)) => u[patch],
-                (None, None) => cx.phi_de[patch] - kappa * cx.phi_hz[patch],
+                (None, Some(u)) => unsafe { *u.get_unchecked(patch) },
+                (None, None) => unsafe { *cx.phi_de.get_unchecked(patch) - kappa * *cx.phi_hz.get_unchecked(patch) },
                 (Some((s, rng)), _) => {
                     let (de, hz) = s.sense(cx.phi_de[patch], cx.phi_hz[patch], rng);
                     de - kappa * hz

@@ -3,16 +3,21 @@
 
 /// Patch lattice and the continuous plane over it. Patches are stored row-major,
 /// index = (pycor - min_pycor) * width + (pxcor - min_pxcor).
+///
+/// Made only by [`Torus::new`] and never changed after (the size and the tables are not
+/// writable outside this crate): every patch index its tables hold or its methods return
+/// is below [`Torus::num_patches`], which the carriers' turns rely on to read the spatial
+/// index without bounds checks (fleet/index.rs).
 #[derive(Debug, Clone)]
 pub struct Torus {
-    pub width: usize,
-    pub height: usize,
+    pub(crate) width: usize,
+    pub(crate) height: usize,
     pub min_pxcor: i32,
     pub min_pycor: i32,
     /// The four von Neumann neighbours of each patch, in the order N, E, S, W.
-    pub neighbours4: Vec<[u32; 4]>,
+    pub(crate) neighbours4: Vec<[u32; 4]>,
     /// The 3 x 3 block around each patch, row-major from (-1, -1) to (+1, +1).
-    pub block9: Vec<[u32; 9]>,
+    pub(crate) block9: Vec<[u32; 9]>,
     /// width and height as f64, and the low edges min_pxcor - 0.5 and min_pycor - 0.5 of
     /// the plane: kept because converting a usize to f64 takes several instructions on
     /// x86-64, and the moves and distances use them all the time.
@@ -118,6 +123,14 @@ impl Torus {
         t
     }
 
+    /// Patches per row.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+    /// Rows.
+    pub fn height(&self) -> usize {
+        self.height
+    }
     pub fn num_patches(&self) -> usize {
         self.width * self.height
     }
@@ -387,7 +400,8 @@ mod tests {
     }
 
     /// The computed neighbourhoods are the tables' for every patch of small, odd, even,
-    /// one-wide and long worlds.
+    /// one-wide and long worlds, and every patch they name is in the world (what the turns'
+    /// unchecked reads rely on, fleet/index.rs).
     #[test]
     fn computed_neighbourhoods_are_the_tables() {
         let sizes = (1..=9).flat_map(|w| (1..=9).map(move |h| (w, h)));
@@ -395,6 +409,7 @@ mod tests {
             let t = Torus::new(w, h);
             for p in 0..t.num_patches() {
                 let b = t.block9_of(p);
+                assert!(b.iter().all(|&q| (q as usize) < t.num_patches()), "block9 of {p} on {w} x {h}: {b:?}");
                 assert_eq!(b, t.block9[p], "block9 of {p} on {w} x {h}");
                 assert_eq!([b[7], b[5], b[1], b[3]], t.neighbours4[p], "neighbours4 of {p} on {w} x {h}");
             }

@@ -157,7 +157,7 @@ impl PyVecWorlds {
             .get(world)
             .ok_or_else(|| PyValueError::new_err(format!("world {world} out of range")))?;
         let t = w.simulation().torus();
-        let mut o = buffer_mut::<f32>(out, "state", &[env::STATE_CHANNELS.len(), t.height, t.width])?;
+        let mut o = buffer_mut::<f32>(out, "state", &[env::STATE_CHANNELS.len(), t.height(), t.width()])?;
         w.write_state(slice_mut(&mut o)).map_err(to_py_err)
     }
 

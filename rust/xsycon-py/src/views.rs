@@ -26,7 +26,7 @@ pub(crate) fn readonly<'py, T>(a: Bound<'py, T>) -> PyResult<Bound<'py, T>> {
 
 pub(crate) fn field<'py>(py: Python<'py>, sim: &Simulation, v: &[f64]) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let t = sim.torus();
-    readonly(PyArray1::from_slice(py, v).reshape([t.height, t.width])?)
+    readonly(PyArray1::from_slice(py, v).reshape([t.height(), t.width()])?)
 }
 
 /// The SPEC metrics of `sim` now, plus the counters of its scenario rules.
@@ -45,10 +45,10 @@ pub(crate) fn scenario<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound
     let d = PyDict::new(py);
     let cfg = sim.config();
     let grid = |v: Vec<f64>| -> PyResult<Bound<'py, PyArray2<f64>>> {
-        readonly(PyArray1::from_vec(py, v).reshape([t.height, t.width])?)
+        readonly(PyArray1::from_vec(py, v).reshape([t.height(), t.width()])?)
     };
     match sim.walls() {
-        Some(w) => d.set_item("walls", readonly(PyArray1::from_slice(py, w).reshape([t.height, t.width])?)?)?,
+        Some(w) => d.set_item("walls", readonly(PyArray1::from_slice(py, w).reshape([t.height(), t.width()])?)?)?,
         None => d.set_item("walls", py.None())?,
     }
     let xy = |p: usize| t.coords(p);
@@ -78,7 +78,7 @@ pub(crate) fn scenario<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound
 }
 pub(crate) fn blocked<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyArray2<bool>>> {
     let t = sim.torus();
-    readonly(PyArray1::from_slice(py, sim.blocked()).reshape([t.height, t.width])?)
+    readonly(PyArray1::from_slice(py, sim.blocked()).reshape([t.height(), t.width()])?)
 }
 pub(crate) fn carriers<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let rows: Vec<f64> = sim.carriers().iter().flat_map(|c| [c.x, c.y, c.heading(), c.energy as f64]).collect();

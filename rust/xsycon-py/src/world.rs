@@ -108,7 +108,7 @@ impl PyWorld {
     /// Write the global state (float32, (6, height, width)).
     fn state(&self, out: &Bound<'_, PyAny>) -> PyResult<()> {
         let t = self.world.simulation().torus();
-        let mut o = buffer_mut::<f32>(out, "state", &[env::STATE_CHANNELS.len(), t.height, t.width])?;
+        let mut o = buffer_mut::<f32>(out, "state", &[env::STATE_CHANNELS.len(), t.height(), t.width()])?;
         self.world.write_state(slice_mut(&mut o)).map_err(to_py_err)
     }
 

@@ -2,7 +2,7 @@
 //! per patch, a singly linked list of the carriers on it and their count; and, for large
 //! worlds, the prefetch of what the coming turns will read from it (src/scale.rs).
 
-use super::{Fleet, TurnContext, NONE};
+use super::{Carrier, Fleet, TurnContext, NONE};
 use crate::torus::{floor_i32, Torus};
 
 /// How many turns ahead the carrier's own data, then its neighbourhood, is prefetched.
@@ -98,13 +98,37 @@ impl Fleet {
     /// Which patches of `block` (a 3 x 3 block of `Torus::block9`) hold a carrier, as bit
     /// k for `block[k]`. Read from the list heads without a branch: whether a patch is
     /// empty is a coin flip to the branch predictor, and the heads are in cache anyway.
+    /// And without bounds checks: with them this is a tenth of a turn's instructions
+    /// (cachegrind: 4% of the paper's run, 5% of a large world's).
+    ///
+    /// # Safety
+    ///
+    /// Every entry of `block` is below `self.patches.len()`: it is a block of a world
+    /// with as many patches as the fleet's index.
     #[inline]
-    fn occupancy_of(&self, block: &[u32; 9]) -> u32 {
+    unsafe fn occupancy_of(&self, block: &[u32; 9]) -> u32 {
         let mut m = 0;
         for (k, &p) in block.iter().enumerate() {
-            m |= ((self.patches[p as usize].head != NONE) as u32) << k;
+            debug_assert!((p as usize) < self.patches.len());
+            // SAFETY: by this function's contract.
+            let slot = unsafe { self.patches.get_unchecked(p as usize) };
+            m |= ((slot.head != NONE) as u32) << k;
         }
         m
+    }
+
+    /// Carrier `j` of a patch's list, without a bounds check.
+    ///
+    /// # Safety
+    ///
+    /// `j` was read from the spatial index (a list head or link) and is not [`NONE`]:
+    /// `link` and `unlink` only ever store there the index of a carrier (or NONE), and
+    /// carriers are never removed.
+    #[inline(always)]
+    unsafe fn listed(&self, j: u32) -> &Carrier {
+        debug_assert!((j as usize) < self.carriers.len());
+        // SAFETY: by this function's contract.
+        unsafe { self.carriers.get_unchecked(j as usize) }
     }
 
     pub(crate) fn unlink(&mut self, carrier: usize) {
@@ -124,15 +148,18 @@ impl Fleet {
         self.patches[patch].bits -= 1;
     }
 
-    /// Visit the carriers on `patch` until `f` returns true; whether one did.
+    /// Visit the carriers on `patch` (each index with the carrier) until `f` returns true;
+    /// whether one did.
     #[inline]
-    fn any_on_patch(&self, patch: usize, mut f: impl FnMut(u32) -> bool) -> bool {
+    fn any_on_patch(&self, patch: usize, mut f: impl FnMut(u32, &Carrier) -> bool) -> bool {
         let mut j = self.patches[patch].head;
         while j != NONE {
-            if f(j) {
+            // SAFETY: j is a list entry, not NONE.
+            let c = unsafe { self.listed(j) };
+            if f(j, c) {
                 return true;
             }
-            j = self.carriers[j as usize].next;
+            j = c.next;
         }
         false
     }
@@ -148,10 +175,7 @@ impl Fleet {
         mut f: impl FnMut(u32) -> bool,
     ) -> bool {
         let r2 = radius * radius;
-        let mut check = |j: u32| {
-            let c = &self.carriers[j as usize];
-            torus.distance_sq(x, y, c.x, c.y) <= r2 && f(j)
-        };
+        let mut check = |j: u32, c: &Carrier| torus.distance_sq(x, y, c.x, c.y) <= r2 && f(j);
         let (px, py) = (floor_i32(x + 0.5), floor_i32(y + 0.5));
         match torus.patch_box(x, y, radius) {
             // The common case (service, SPEC 8.1: radius 2 around a patch centre): the box
@@ -191,7 +215,7 @@ impl Fleet {
             Some((lo_x, hi_x, lo_y, hi_y)) => {
                 (lo_y..=hi_y).any(|py| (lo_x..=hi_x).any(|px| self.any_on_patch(torus.index(px, py), &mut check)))
             }
-            None => (0..self.carriers.len() as u32).any(check),
+            None => self.carriers.iter().enumerate().any(|(j, c)| check(j as u32, c)),
         }
     }
 
@@ -200,8 +224,10 @@ impl Fleet {
         let sep = Separation::new(torus, radius);
         match sep.block_box(x, y) {
             Some((columns, rows)) => {
+                self.check_world(torus);
                 let here = torus.patch_of(x, y);
-                self.any_in_block(torus, here, &torus.block9[here], columns, rows, x, y, sep.r2, exclude)
+                // SAFETY: the world's own block, and its size is the index's (checked).
+                unsafe { self.any_in_block(torus, here, &torus.block9[here], columns, rows, x, y, sep.r2, exclude) }
             }
             None => self.visit_within(torus, x, y, radius, |j| j != exclude),
         }
@@ -210,13 +236,33 @@ impl Fleet {
     /// Whether another carrier is within `radius` of carrier `i` (distance <=): SPEC 7.2's
     /// separation check, once per turn (its patch is known: no index to compute).
     pub fn crowded(&self, torus: &Torus, i: usize, radius: f64) -> bool {
-        self.crowded_in(torus, i, &Separation::new(torus, radius), None)
+        self.check_world(torus);
+        // SAFETY: the size is checked; no block is given.
+        unsafe { self.crowded_in(torus, i, &Separation::new(torus, radius), None) }
+    }
+
+    /// That `torus` is the fleet's world: as many patches as its spatial index (what the
+    /// separation check's unchecked reads rely on, with [`Torus`]'s own guarantee).
+    fn check_world(&self, torus: &Torus) {
+        let n = torus.num_patches();
+        assert!(n == self.patches.len(), "a world of {n} patches for a fleet on {}", self.patches.len());
     }
 
     /// [`Fleet::crowded`], with the carrier's 3 x 3 block as computed ahead (a large
     /// world's turn, [`Fleet::greedy_turns`]) or, without it, from the table.
+    ///
+    /// # Safety
+    ///
+    /// `torus` has as many patches as the spatial index, and `block`, if given, is its
+    /// 3 x 3 block of carrier `i`'s patch.
     #[inline(always)]
-    pub(super) fn crowded_in(&self, torus: &Torus, i: usize, sep: &Separation, block: Option<&[u32; 9]>) -> bool {
+    pub(super) unsafe fn crowded_in(
+        &self,
+        torus: &Torus,
+        i: usize,
+        sep: &Separation,
+        block: Option<&[u32; 9]>,
+    ) -> bool {
         let c = &self.carriers[i];
         match sep.block_box(c.x, c.y) {
             Some((columns, rows)) => {
@@ -225,7 +271,8 @@ impl Fleet {
                 // given): a select; a `match` here made a large world's turn 20 instructions
                 // longer (cachegrind).
                 let block = block.unwrap_or(&torus.block9[here]);
-                self.any_in_block(torus, here, block, columns, rows, c.x, c.y, sep.r2, i as u32)
+                // SAFETY: by this function's contract, either block is the world's.
+                unsafe { self.any_in_block(torus, here, block, columns, rows, c.x, c.y, sep.r2, i as u32) }
             }
             None => self.any_carrier_within(torus, c.x, c.y, sep.radius, i as u32),
         }
@@ -236,9 +283,13 @@ impl Fleet {
     /// dx + 1 and dy + 1 for the offset (dx, dy)). Only patches that hold a carrier are
     /// visited, the point's own first (where a close carrier most likely is: "any" does
     /// not depend on the order of the visits).
+    ///
+    /// # Safety
+    ///
+    /// `block` is a 3 x 3 block of `torus`, which has as many patches as the spatial index.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn any_in_block(
+    unsafe fn any_in_block(
         &self,
         torus: &Torus,
         here: usize,
@@ -250,14 +301,13 @@ impl Fleet {
         r2: f64,
         exclude: u32,
     ) -> bool {
-        let close = |j: u32| {
-            let c = &self.carriers[j as usize];
-            j != exclude && torus.distance_sq(x, y, c.x, c.y) <= r2
-        };
+        let close = |j: u32, c: &Carrier| j != exclude && torus.distance_sq(x, y, c.x, c.y) <= r2;
         // Bit (dy + 1) * 3 + dx + 1 of the block mask is the patch at offset (dx, dy); the
         // rows' bits spread to 0, 3 and 6 make `columns * rows` the box's bits.
         let rows = (rows & 1) | (rows & 2) << 2 | (rows & 4) << 4;
-        let mut mask = self.occupancy_of(block) & (columns * rows);
+        // SAFETY: the entries of a world's block are below its patch count (Torus), the
+        // index's length by this function's contract.
+        let mut mask = unsafe { self.occupancy_of(block) } & (columns * rows);
         if mask & 1 << 4 != 0 && self.any_on_patch(here, close) {
             return true;
         }
@@ -277,8 +327,12 @@ impl Fleet {
     /// turns of the 16 carriers of a line) and the neighbourhood of the carrier of turn
     /// k + PREFETCH_NEAR (the rows above, at and below its patch in every per-patch array a
     /// turn reads). Those carriers have not moved yet, so the addresses are exact.
+    ///
+    /// # Safety
+    ///
+    /// `cx`'s world has as many patches as the spatial index (`TurnContext::check_sizes`).
     #[inline]
-    pub(crate) fn prefetch_turn(&self, k: usize, cx: &TurnContext<'_>, blocks: &mut BlocksAhead) {
+    pub(crate) unsafe fn prefetch_turn(&self, k: usize, cx: &TurnContext<'_>, blocks: &mut BlocksAhead) {
         if let Some(&j) = self.order.get(k + PREFETCH_FAR) {
             prefetch_whole(&self.carriers, j as usize);
             prefetch(cx.moves, j as usize);
@@ -315,7 +369,8 @@ impl Fleet {
         if let Some(&j) = self.order.get(k + PREFETCH_NEIGHBOURS) {
             let block = blocks.compute(k + PREFETCH_NEIGHBOURS, cx.torus, self.carriers[j as usize].patch);
             for &q in block {
-                let head = self.patches[q as usize].head;
+                // SAFETY: a block of the world, whose size is the index's (the contract).
+                let head = unsafe { self.patches.get_unchecked(q as usize) }.head;
                 if head != NONE {
                     prefetch_whole(&self.carriers, head as usize);
                 }
@@ -362,6 +417,19 @@ mod tests {
     use super::*;
     use crate::config::Config;
     use rand::{RngExt, SeedableRng};
+
+    /// The separation check refuses a world of another size than the fleet's (its reads
+    /// of the spatial index rely on the sizes being the same).
+    #[test]
+    #[should_panic(expected = "a world of 1 patches for a fleet on 1089")]
+    fn crowded_refuses_another_world() {
+        let cfg = Config { num_carriers: 3, ..Default::default() };
+        let torus = Torus::new(33, 33);
+        let mut fleet = Fleet::new(&cfg, torus.num_patches(), 1, Vec::new());
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        fleet.place(&cfg, &torus, &vec![false; torus.num_patches()], &mut rng).unwrap();
+        fleet.crowded(&Torus::new(1, 1), 0, 0.8);
+    }
 
     /// visit_within (the 5 x 5 path of the service, the general box, the whole world)
     /// visits exactly the carriers a scan of all of them finds within the radius, each
