@@ -410,7 +410,7 @@ impl Fleet {
             let patch = q as usize;
             // SAFETY: `patch` is a neighbour from the world's block or table, so below its
             // patch count, the length of the slots and the fields (`check_sizes`). These
-            // reads without a bounds check are some 2% of the paper's sweep.
+            // reads without a bounds check save some 1.5% of the paper run's instructions.
             let slot = unsafe { *self.patches.get_unchecked(patch) };
             if slot.is_obstructed() {
                 continue;

@@ -193,11 +193,16 @@ impl Fleet {
                 // Bit (dy + 2) * 5 + dx + 2 for the patch at offset (dx, dy), read from the
                 // 25 list heads without a branch (the same occupancy the 3 x 3 blocks
                 // would give, with fewer loads and no table).
+                self.check_world(torus);
                 let (cols, rows) = (torus.columns5(px), torus.rows5(py));
                 let mut occupied = 0u32;
                 for (r, &base) in rows.iter().enumerate() {
                     for (c, &col) in cols.iter().enumerate() {
-                        occupied |= ((self.patches[base + col].head != NONE) as u32) << (5 * r + c);
+                        // SAFETY: a row's first index plus a column of the world is one of
+                        // its patches (Torus::rows5, columns5), below the index's length
+                        // (checked above).
+                        let slot = unsafe { self.patches.get_unchecked(base + col) };
+                        occupied |= ((slot.head != NONE) as u32) << (5 * r + c);
                     }
                 }
                 let columns = ((1u32 << (hi_x - lo_x + 1)) - 1) << (lo_x - px + 2);
