@@ -74,7 +74,8 @@ fn wrap_index(v: i32, n: i32) -> usize {
     }
 }
 
-/// Direction offsets in the order of [`Torus::neighbours4`]: N (+y), E (+x), S, W.
+/// Direction offsets in the order of the von Neumann neighbours (`Torus::neighbours4`):
+/// N (+y), E (+x), S, W.
 pub const DIRECTIONS: [(i32, i32); 4] = [(0, 1), (1, 0), (0, -1), (-1, 0)];
 
 impl Torus {
