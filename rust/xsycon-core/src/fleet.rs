@@ -138,12 +138,10 @@ impl TurnContext<'_> {
     /// index a turn reads at comes from the world's tables or from a carrier's patch, all
     /// below that number ([`Torus`]). Checked once per call into the turns.
     fn check_sizes(&self, fleet: &Fleet) {
+        fleet.check_world(self.torus);
         let n = self.torus.num_patches();
-        let same = fleet.patches.len() == n
-            && self.phi_de.len() == n
-            && self.phi_hz.len() == n
-            && self.utility.is_none_or(|u| u.len() == n);
-        assert!(same, "the turns' world ({n} patches), spatial index and fields differ in size");
+        let same = self.phi_de.len() == n && self.phi_hz.len() == n && self.utility.is_none_or(|u| u.len() == n);
+        assert!(same, "the turns' world has {n} patches, its fields another size");
     }
 }
 

@@ -248,7 +248,7 @@ impl Fleet {
 
     /// That `torus` is the fleet's world: as many patches as its spatial index (what the
     /// separation check's unchecked reads rely on, with [`Torus`]'s own guarantee).
-    fn check_world(&self, torus: &Torus) {
+    pub(super) fn check_world(&self, torus: &Torus) {
         let n = torus.num_patches();
         assert!(n == self.patches.len(), "a world of {n} patches for a fleet on {}", self.patches.len());
     }
