@@ -376,9 +376,12 @@ impl Fleet {
             for &q in block {
                 // SAFETY: a block of the world, whose size is the index's (the contract).
                 let head = unsafe { self.patches.get_unchecked(q as usize) }.head;
-                if head != NONE {
-                    prefetch_whole(&self.carriers, head as usize);
-                }
+                // An empty patch prefetches the turn's own carrier instead (in cache by
+                // now): a select, where a branch on emptiness was a coin flip to the
+                // predictor in each of the nine (cachegrind: 2.6 of a turn's 5.4
+                // mispredicts).
+                let listed = if head != NONE { head } else { j };
+                prefetch_whole(&self.carriers, listed as usize);
             }
         }
     }
