@@ -343,10 +343,10 @@ impl Fleet {
             prefetch(cx.moves, j as usize);
         }
         if let Some(&j) = self.order.get(k + PREFETCH_NEAR) {
-            let p = self.carriers[j as usize].patch as usize;
-            let w = cx.torus.width;
-            let n = self.patches.len();
-            let rows = [if p >= w { p - w } else { p + n - w }, p, if p + w < n { p + w } else { p + w - n }];
+            // Its 3 x 3 block, kept for the prefetch at k + PREFETCH_NEIGHBOURS and the turn.
+            let block = blocks.compute(k + PREFETCH_NEAR, cx.torus, self.carriers[j as usize].patch);
+            // The centres of its rows below, at and above the patch (`Torus::block9_of`).
+            let (rows, p) = ([block[1] as usize, block[4] as usize, block[7] as usize], block[4] as usize);
             // The separation check reads the heads of the 3 x 3 block; the greedy choice
             // the von Neumann neighbours' counts and obstructed flags (beside the heads)
             // and fields (or utility).
@@ -372,8 +372,7 @@ impl Fleet {
         // the first on each patch of its 3 x 3 block (whose heads are cached by now), with
         // the link to the next.
         if let Some(&j) = self.order.get(k + PREFETCH_NEIGHBOURS) {
-            let block = blocks.compute(k + PREFETCH_NEIGHBOURS, cx.torus, self.carriers[j as usize].patch);
-            for &q in block {
+            for &q in blocks.of(k + PREFETCH_NEIGHBOURS) {
                 // SAFETY: a block of the world, whose size is the index's (the contract).
                 let head = unsafe { self.patches.get_unchecked(q as usize) }.head;
                 // An empty patch prefetches the turn's own carrier instead (in cache by
@@ -388,18 +387,19 @@ impl Fleet {
 }
 
 /// The 3 x 3 blocks (`Torus::block9_of`) of the carriers of the next turns, computed once
-/// for a turn's prefetch and kept for the turn itself: the carrier of turn k does not move
+/// for a turn's first neighbourhood prefetch (k + PREFETCH_NEAR) and kept for the second
+/// (k + PREFETCH_NEIGHBOURS) and the turn itself: the carrier of turn k does not move
 /// before its turn (only its own turn moves it), so its block is still its block then.
 pub(crate) struct BlocksAhead([[u32; 9]; BlocksAhead::RING]);
 
 impl BlocksAhead {
-    /// Turns k .. k + PREFETCH_NEIGHBOURS are held at once.
-    const RING: usize = (PREFETCH_NEIGHBOURS + 1).next_power_of_two();
+    /// Turns k .. k + PREFETCH_NEAR are held at once.
+    const RING: usize = (PREFETCH_NEAR + 1).next_power_of_two();
 
     /// The blocks of the carriers of the first turns, before any prefetch made them.
     pub(crate) fn new(torus: &Torus, fleet: &Fleet) -> BlocksAhead {
         let mut blocks = BlocksAhead([[0; 9]; Self::RING]);
-        for (k, &j) in fleet.order.iter().take(PREFETCH_NEIGHBOURS).enumerate() {
+        for (k, &j) in fleet.order.iter().take(PREFETCH_NEAR).enumerate() {
             blocks.compute(k, torus, fleet.carriers[j as usize].patch);
         }
         blocks
