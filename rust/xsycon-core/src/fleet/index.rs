@@ -345,8 +345,9 @@ impl Fleet {
         if let Some(&j) = self.order.get(k + PREFETCH_NEAR) {
             // Its 3 x 3 block, kept for the prefetch at k + PREFETCH_NEIGHBOURS and the turn.
             let block = blocks.compute(k + PREFETCH_NEAR, cx.torus, self.carriers[j as usize].patch);
-            // The centres of its rows below, at and above the patch (`Torus::block9_of`).
-            let (rows, p) = ([block[1] as usize, block[4] as usize, block[7] as usize], block[4] as usize);
+            // Its patch, and the centres of its rows below, at and above (`Torus::block9_of`).
+            let p = block[4] as usize;
+            let rows = [block[1] as usize, p, block[7] as usize];
             // The separation check reads the heads of the 3 x 3 block; the greedy choice
             // the von Neumann neighbours' counts and obstructed flags (beside the heads)
             // and fields (or utility).
