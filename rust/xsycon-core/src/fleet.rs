@@ -11,6 +11,7 @@ use crate::torus::Torus;
 use rand::RngExt;
 
 mod index;
+mod plan;
 mod rules;
 
 use index::Separation;
@@ -116,6 +117,44 @@ struct Turns {
     wander: [Turn; 4],
 }
 
+/// SPEC 7.4's choice among the candidates, one at a time in N, E, S, W order.
+#[derive(Debug, Clone, Copy)]
+struct Choice {
+    best: f64,
+    /// The leading candidate's patch (`NONE` before the first).
+    patch: u32,
+    /// How many candidates tie for the lead.
+    ties: u32,
+}
+
+impl Choice {
+    #[inline(always)]
+    fn new() -> Choice {
+        Choice { best: f64::NEG_INFINITY, patch: NONE, ties: 0 }
+    }
+
+    /// Candidate `q`, with `field_part` = phi_de - kappa phi_hz there and `count`
+    /// carriers on it: its utility with fresh noise, then the lead.
+    #[inline(always)]
+    fn consider(&mut self, field_part: f64, count: u32, q: u32, crowd: f64, noise: f64, rng: &mut SimRng) {
+        let jitter = if noise > 0.0 { rng.random::<f64>() * noise } else { 0.0 };
+        let u = field_part - crowd * count as f64 + jitter;
+        // Which candidate leads is a coin flip to the branch predictor, so it is kept
+        // by selects; only an exact tie (rare with tie noise) branches.
+        if u == self.best {
+            // Reservoir choice: each of the tied candidates ends up chosen with equal chance.
+            self.ties += 1;
+            if rng.random_range(0..self.ties) == 0 {
+                self.patch = q;
+            }
+        }
+        let better = u > self.best;
+        self.best = if better { u } else { self.best };
+        self.patch = if better { q } else { self.patch };
+        self.ties = if better { 1 } else { self.ties };
+    }
+}
+
 /// What a carrier's turn reads and writes besides the fleet: the world it senses and
 /// moves on, the random stream, the coverage it bumps and the move credit it earns. Where
 /// it may move is the fleet's own copy of the obstructed layer ([`PatchSlot`]).
@@ -194,6 +233,8 @@ pub struct Fleet {
     pub(crate) battery: Option<Battery>,
     /// `[sensing]`: the controller's imperfect sensing and its stream.
     sensor: Option<(Sensor, SimRng)>,
+    /// A large world's turn plans (fleet/plan.rs), reused from tick to tick.
+    plans: plan::Plans,
 }
 
 impl Fleet {
@@ -209,6 +250,7 @@ impl Fleet {
             failures,
             battery,
             sensor,
+            plans: plan::Plans::default(),
             carriers: Vec::with_capacity(c),
             patches: vec![PatchSlot::EMPTY; num_patches],
             order: (0..c as u32).collect(),
@@ -398,9 +440,7 @@ impl Fleet {
         }
         let here = self.carriers[i].patch as usize;
         let (kappa, crowd, noise) = (cx.cfg.kappa, cx.cfg.crowd_penalty, cx.cfg.tie_noise);
-        let mut best = f64::NEG_INFINITY;
-        let mut choice = NONE;
-        let mut ties = 0u32;
+        let mut choice = Choice::new();
         let utility = if large { cx.utility } else { None };
         // North, east, south, west: rows y + 1, y, y - 1 of the block (Torus::block9_of).
         let neighbours = match block {
@@ -426,22 +466,14 @@ impl Fleet {
                     de - kappa * hz
                 }
             };
-            let jitter = if noise > 0.0 { cx.rng.random::<f64>() * noise } else { 0.0 };
-            let u = field_part - crowd * slot.count() as f64 + jitter;
-            // Which candidate leads is a coin flip to the branch predictor, so it is kept
-            // by selects; only an exact tie (rare with tie noise) branches.
-            if u == best {
-                // Reservoir choice: each of the tied candidates ends up chosen with equal chance.
-                ties += 1;
-                if cx.rng.random_range(0..ties) == 0 {
-                    choice = q;
-                }
-            }
-            let better = u > best;
-            best = if better { u } else { best };
-            choice = if better { q } else { choice };
-            ties = if better { 1 } else { ties };
+            choice.consider(field_part, slot.count(), q, crowd, noise, cx.rng);
         }
+        self.greedy_move(i, choice.patch, cx);
+    }
+
+    /// SPEC 7.4 and 7.5 once the candidate is chosen (`NONE`: there was none).
+    #[inline(always)]
+    fn greedy_move(&mut self, i: usize, choice: u32, cx: &mut TurnContext<'_>) {
         match choice {
             NONE => {
                 if cx.rng.random::<f64>() < cx.cfg.wander_prob {

@@ -216,23 +216,23 @@ impl Simulation {
         self.fleet.shuffle_order(&mut self.rng);
         let large = crate::scale::is_large(self.torus.num_patches());
         let (fleet, mut cx) = self.turn_context();
-        fleet.greedy_turns(&mut cx, large);
+        if large {
+            fleet.large_world_turns(&mut cx, || {});
+        } else {
+            fleet.greedy_turns(&mut cx, false);
+        }
     }
 
     /// [`Simulation::move_greedy`] in a large world, while a second thread computes what of
     /// the next tick's field update does not depend on the moves (fields/ahead.rs): the
     /// moves only read the fields, and nothing else writes them before that update.
-    /// The turn order is shuffled on the moves' side of the join, so that the look-ahead
-    /// does not wait for it (with 100,000 carriers, some 2% of a tick).
+    /// The second thread first plans the turns (fleet/plan.rs), then looks ahead.
     fn move_greedy_looking_ahead(&mut self) {
         self.metrics.clear_credit();
+        self.fleet.shuffle_order(&mut self.rng);
         let next_tick = self.ticks + 1;
         let (fleet, mut cx, look_ahead) = self.turn_parts();
-        let moves = || {
-            fleet.shuffle_order(cx.rng);
-            fleet.greedy_turns(&mut cx, true)
-        };
-        rayon::join(moves, || look_ahead.run(next_tick));
+        fleet.large_world_turns(&mut cx, || look_ahead.run(next_tick));
     }
 
     /// Phase 4 with given actions (one per carrier, decided beforehand), carried out one

@@ -1,5 +1,6 @@
-//! The large-world paths (prefetching turns, the two fields on two threads, the next
-//! tick's fields computed during the moves; src/scale.rs) give bit for bit the runs of the
+//! The large-world paths (prefetching turns, turns planned on a second thread, the two
+//! fields on two threads, the next tick's fields computed during the moves; src/scale.rs)
+//! give bit for bit the runs of the
 //! plain paths, on random small worlds with and without walls, wind, either stencil, the
 //! leak, the cap, beacons and the turn's scenario rules, whatever the thread count.
 
@@ -7,12 +8,30 @@ use proptest::prelude::*;
 use xsycon_core::{scale, Config, Simulation};
 
 /// A run's whole observable outcome: metrics, final positions and both fields, as bits.
-fn fingerprint(cfg: &Config, seed: u64) -> (String, Vec<u64>) {
+fn fingerprint(cfg: &Config, seed: u64) -> Fingerprint {
     let mut sim = Simulation::new(cfg.clone(), seed, false).unwrap();
     let s = sim.run();
     let mut bits: Vec<u64> = sim.carriers().iter().flat_map(|c| [c.x.to_bits(), c.y.to_bits()]).collect();
     bits.extend(sim.phi_de().iter().chain(sim.phi_hz()).map(|v| v.to_bits()));
     (format!("{s:?}"), bits)
+}
+
+/// The large-world threshold is one setting for the whole process: the tests that move it
+/// take turns.
+static THRESHOLD: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The run of `cfg` with the plain paths, then with the large-world paths in pools of one
+/// and two threads.
+type Fingerprint = (String, Vec<u64>);
+fn runs_by_path(cfg: &Config, seed: u64) -> (Fingerprint, Fingerprint, Fingerprint) {
+    let _turn = THRESHOLD.lock().unwrap_or_else(|e| e.into_inner());
+    scale::set_large_world_patches(usize::MAX);
+    let plain = fingerprint(cfg, seed);
+    scale::set_large_world_patches(0);
+    let one = in_pool(1, || fingerprint(cfg, seed));
+    let two = in_pool(2, || fingerprint(cfg, seed));
+    scale::set_large_world_patches(1 << 16);
+    (plain, one, two)
 }
 
 fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
@@ -91,13 +110,46 @@ proptest! {
         // A random world too crowded for its walls and hazards is refused by validation.
         let cfg = Config::from_table(table);
         prop_assume!(cfg.is_ok());
-        let cfg = cfg.unwrap();
-        scale::set_large_world_patches(usize::MAX);
-        let plain = fingerprint(&cfg, seed);
-        scale::set_large_world_patches(0);
-        let one = in_pool(1, || fingerprint(&cfg, seed));
-        let two = in_pool(2, || fingerprint(&cfg, seed));
-        scale::set_large_world_patches(1 << 16);
+        let (plain, one, two) = runs_by_path(&cfg.unwrap(), seed);
+        prop_assert_eq!(&plain, &one);
+        prop_assert_eq!(&plain, &two);
+    }
+}
+
+/// Worlds for the planned turns (fleet/plan.rs): no scenario rule of a turn, more carriers
+/// than a chunk of plans (256), every separation radius below a patch and one above
+/// (which takes the unplanned path), and no tie noise in some (exact ties, more draws).
+fn planned_world() -> impl Strategy<Value = (toml::Table, u64)> {
+    let shape = (36u32..72, 36u32..72, 0.0f64..0.3, 0usize..6, any::<bool>(), any::<bool>(), any::<u64>());
+    shape.prop_map(|(w, h, hazard, radius, no_noise, walls, seed)| {
+        // A third of the free patches (validation allows half): from 300 carriers up.
+        let c = ((w * h) as f64 * (1.0 - hazard) / 3.0) as u32;
+        let radius = [0.3, 0.5, 0.8, 0.8, 0.95, 1.2][radius];
+        let mut t: toml::Table = format!(
+            "world_width = {w}\nworld_height = {h}\nhazard = {hazard}\nmax_ticks = 80\np_new_de = 0.3\n\
+             num_carriers = {c}\nmax_active_des = {}\nseparation_radius = {radius}\n",
+            (w * h / 20).max(1)
+        )
+        .parse()
+        .unwrap();
+        if no_noise {
+            t.insert("tie_noise".into(), toml::Value::Float(0.0));
+        }
+        if walls {
+            t.insert("map".into(), toml::Value::Table("bounded = true".parse().unwrap()));
+        }
+        (t, seed)
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    #[test]
+    fn planned_turns_are_bit_identical_to_the_plain_ones((table, seed) in planned_world()) {
+        let cfg = Config::from_table(table);
+        prop_assert!(cfg.is_ok(), "{:?}", cfg.err());
+        let (plain, one, two) = runs_by_path(&cfg.unwrap(), seed);
         prop_assert_eq!(&plain, &one);
         prop_assert_eq!(&plain, &two);
     }

@@ -156,27 +156,47 @@ pub(crate) struct LookAhead<'a> {
 
 impl LookAhead<'_> {
     /// Compute this tick's phi_de sums and, for tick `next_tick`, phi_hz's update and
-    /// phi_de's update without its sources.
+    /// phi_de's update without its sources. The two fields' updates are independent, and
+    /// so are the halves of the utility: each pair is a `rayon::join`, so that the moving
+    /// thread, once its turns are done and it waits for this, takes one of them (a thread
+    /// waiting in a join runs the work queued on the other).
     pub(crate) fn run(self, next_tick: u32) {
         let cfg = self.cfg;
-        *self.de_sums = sum_and_sumsq(self.de);
         let medium = Medium::at(cfg, self.torus, self.map, next_tick);
         let (a, n) = (self.ahead, self.de.len());
-        crate::pages::buffer_of_len(&mut a.hz, n);
-        decay_hazard_into(self.hz, &mut a.hz, 1.0 - cfg.decay_hz, self.hazard_sources, cfg.hz_source);
-        medium.transport(&mut a.hz, cfg.diff_hz, self.scratch_hz, self.prev_hz);
-        a.has_de = medium.is_plain();
-        if a.has_de {
-            crate::pages::buffer_of_len(&mut a.de, n);
-            decay_demand_into(self.de, &mut a.de, 1.0 - cfg.decay_de, cfg.leak_de);
-            diffuse(&mut a.de, self.torus.width, cfg.diff_de, cfg.diffusion, self.scratch_de);
-        }
+        let plain = medium.is_plain();
+        let (de_now, hz_now, sources) = (self.de, self.hz, self.hazard_sources);
+        let (scratch_de, scratch_hz, prev_hz, de_sums) = (self.scratch_de, self.scratch_hz, self.prev_hz, self.de_sums);
+        let (next_hz, next_de) = (&mut a.hz, &mut a.de);
+        rayon::join(
+            || {
+                *de_sums = sum_and_sumsq(de_now);
+                crate::pages::buffer_of_len(next_hz, n);
+                decay_hazard_into(hz_now, next_hz, 1.0 - cfg.decay_hz, sources, cfg.hz_source);
+                medium.transport(next_hz, cfg.diff_hz, scratch_hz, prev_hz);
+            },
+            || {
+                if plain {
+                    crate::pages::buffer_of_len(next_de, n);
+                    decay_demand_into(de_now, next_de, 1.0 - cfg.decay_de, cfg.leak_de);
+                    diffuse(next_de, self.torus.width, cfg.diff_de, cfg.diffusion, scratch_de);
+                }
+            },
+        );
+        a.has_de = plain;
         // With imperfect sensing a turn reads each field through its sensor instead.
         let pays = crate::scale::utility_pays(n, cfg.num_carriers as usize);
         a.has_utility = a.has_de && cfg.sensing.is_none() && pays;
         if a.has_utility {
             crate::pages::buffer_of_len(&mut a.utility, n);
-            utility_into(&a.de, &a.hz, cfg.kappa, &mut a.utility);
+            // Element by element: the halves give the same values as one pass.
+            let half = n / 2;
+            let (de, hz) = (&a.de[..], &a.hz[..]);
+            let (lo, hi) = a.utility.split_at_mut(half);
+            rayon::join(
+                || utility_into(&de[..half], &hz[..half], cfg.kappa, lo),
+                || utility_into(&de[half..], &hz[half..], cfg.kappa, hi),
+            );
         }
         a.tick = Some(next_tick);
     }

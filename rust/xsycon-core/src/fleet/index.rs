@@ -14,7 +14,7 @@ const PREFETCH_NEIGHBOURS: usize = 4;
 /// changes no value, so results are the same with and without it. The address is formed,
 /// never read, so it takes no bounds check (a turn makes some twenty prefetches).
 #[inline(always)]
-fn prefetch<T>(v: &[T], i: usize) {
+pub(super) fn prefetch<T>(v: &[T], i: usize) {
     prefetch_address(v.as_ptr().wrapping_add(i));
 }
 
@@ -22,7 +22,7 @@ fn prefetch<T>(v: &[T], i: usize) {
 /// neighbours: every third to eighth such triple crosses a line). Only addresses are
 /// formed, never read, so the ends may lie outside `v` (a prefetch never faults).
 #[inline(always)]
-fn prefetch_triple<T>(v: &[T], i: usize) {
+pub(super) fn prefetch_triple<T>(v: &[T], i: usize) {
     let at = v.as_ptr().wrapping_add(i);
     prefetch_address(at.wrapping_sub(1));
     prefetch_address(at.wrapping_add(1));
@@ -30,7 +30,7 @@ fn prefetch_triple<T>(v: &[T], i: usize) {
 
 /// Prefetch both lines `v[i]` may span (as [`prefetch`], no bounds check).
 #[inline(always)]
-fn prefetch_whole<T>(v: &[T], i: usize) {
+pub(super) fn prefetch_whole<T>(v: &[T], i: usize) {
     let at = v.as_ptr().wrapping_add(i) as *const u8;
     prefetch_address(at);
     prefetch_address(at.wrapping_add(std::mem::size_of::<T>() - 1));
@@ -54,7 +54,7 @@ fn prefetch_address<T>(at: *const T) {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Separation {
     radius: f64,
-    r2: f64,
+    pub(super) r2: f64,
     /// For a radius below one patch (and worlds at least 3 wide and high): the offsets
     /// within a patch below and above which a point is within the radius of the left
     /// (lower) and right (upper) neighbour, see [`Separation::block_box`].
@@ -71,12 +71,17 @@ impl Separation {
         Separation { radius, r2: radius * radius, sides }
     }
 
+    /// Whether the check visits a box within the 3 x 3 block ([`Separation::block_box`]).
+    pub(super) fn has_box(&self) -> bool {
+        self.sides.is_some()
+    }
+
     /// For a radius below one patch: the columns and rows (bits 0, 1, 2 for offsets -1, 0,
     /// +1) of the 3 x 3 block around (x, y)'s patch that can hold a point within the radius
     /// of it: the patch and, on each axis, the neighbour on the side the point is within
     /// the radius of. None for larger radii and worlds narrower than 3.
     #[inline(always)]
-    fn block_box(&self, x: f64, y: f64) -> Option<(u32, u32)> {
+    pub(super) fn block_box(&self, x: f64, y: f64) -> Option<(u32, u32)> {
         let (lo, hi) = self.sides?;
         // From the offset f within [-0.5, 0.5) of the patch centre.
         let side = |v: f64| {
@@ -294,7 +299,7 @@ impl Fleet {
     /// `block` is a 3 x 3 block of `torus`, which has as many patches as the spatial index.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    unsafe fn any_in_block(
+    pub(super) unsafe fn any_in_block(
         &self,
         torus: &Torus,
         here: usize,
