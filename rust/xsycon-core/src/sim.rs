@@ -213,12 +213,12 @@ impl Simulation {
     /// time in a fresh random order, each seeing the moves already made.
     pub fn move_greedy(&mut self) {
         self.metrics.clear_credit();
-        self.fleet.shuffle_order(&mut self.rng);
-        let large = crate::scale::is_large(self.torus.num_patches());
-        let (fleet, mut cx) = self.turn_context();
-        if large {
+        if crate::scale::is_large(self.torus.num_patches()) {
+            let (fleet, mut cx) = self.turn_context();
             fleet.large_world_turns(&mut cx, || {});
         } else {
+            self.fleet.shuffle_order(&mut self.rng);
+            let (fleet, mut cx) = self.turn_context();
             fleet.greedy_turns(&mut cx, false);
         }
     }
@@ -229,7 +229,6 @@ impl Simulation {
     /// The second thread first plans the turns (fleet/plan.rs), then looks ahead.
     fn move_greedy_looking_ahead(&mut self) {
         self.metrics.clear_credit();
-        self.fleet.shuffle_order(&mut self.rng);
         let next_tick = self.ticks + 1;
         let (fleet, mut cx, look_ahead) = self.turn_parts();
         fleet.large_world_turns(&mut cx, || look_ahead.run(next_tick));

@@ -1,8 +1,8 @@
 //! The large-world paths (prefetching turns, turns planned on a second thread, the two
 //! fields on two threads, the next tick's fields computed during the moves; src/scale.rs)
-//! give bit for bit the runs of the
-//! plain paths, on random small worlds with and without walls, wind, either stencil, the
-//! leak, the cap, beacons and the turn's scenario rules, whatever the thread count.
+//! give bit for bit the runs of the plain paths, on random small worlds with and without
+//! walls, wind, either stencil, the leak, the cap, beacons and the turn's scenario rules,
+//! whatever the thread count.
 
 use proptest::prelude::*;
 use xsycon_core::{scale, Config, Simulation};

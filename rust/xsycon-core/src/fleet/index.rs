@@ -92,6 +92,41 @@ impl Separation {
     }
 }
 
+/// The bits of a 3 x 3 block (bit (dy + 1) * 3 + dx + 1 for the patch at offset (dx, dy))
+/// in the given `columns` and `rows` (bits dx + 1 and dy + 1, [`Separation::block_box`]):
+/// the rows' bits spread to 0, 3 and 6 make `columns * rows` the box's bits.
+#[inline(always)]
+pub(super) fn box_bits(columns: u32, rows: u32) -> u32 {
+    columns * ((rows & 1) | (rows & 2) << 2 | (rows & 4) << 4)
+}
+
+/// [`Fleet::occupancy_of`] as one AVX2 gather of the first eight heads (and a load of the
+/// ninth): the same bits in a few instructions instead of some fifty.
+///
+/// # Safety
+///
+/// The CPU has AVX2, and every entry of `block` is below `patches.len()`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(super) unsafe fn occupancy_avx2(patches: &[super::PatchSlot], block: &[u32; 9]) -> u32 {
+    use std::arch::x86_64::*;
+    // A slot is 8 bytes with the head first (`PatchSlot`, repr(C)): slot p's head is the
+    // i32 at byte 8 p. Patch indices are below 2^24 (a world of at most 4096^2), so they
+    // are positive as i32.
+    const _: () = assert!(std::mem::size_of::<super::PatchSlot>() == 8);
+    // SAFETY: the block's 36 bytes are readable (the first 32 loaded unaligned), and every
+    // address gathered is a slot's head (this function's contract).
+    unsafe {
+        let at = _mm256_loadu_si256(block.as_ptr().cast());
+        let heads = _mm256_i32gather_epi32::<8>(patches.as_ptr().cast::<i32>(), at);
+        let none = _mm256_cmpeq_epi32(heads, _mm256_set1_epi32(NONE as i32));
+        let empty = _mm256_movemask_ps(_mm256_castsi256_ps(none)) as u32;
+        let last = (patches.get_unchecked(block[8] as usize).head != NONE) as u32;
+        (!empty & 0xff) | last << 8
+    }
+}
+
 impl Fleet {
     pub(crate) fn link(&mut self, carrier: usize, patch: usize) {
         self.carriers[carrier].next = self.patches[patch].head;
@@ -111,7 +146,7 @@ impl Fleet {
     /// Every entry of `block` is below `self.patches.len()`: it is a block of a world
     /// with as many patches as the fleet's index.
     #[inline]
-    unsafe fn occupancy_of(&self, block: &[u32; 9]) -> u32 {
+    pub(super) unsafe fn occupancy_of(&self, block: &[u32; 9]) -> u32 {
         let mut m = 0;
         for (k, &p) in block.iter().enumerate() {
             debug_assert!((p as usize) < self.patches.len());
@@ -311,13 +346,29 @@ impl Fleet {
         r2: f64,
         exclude: u32,
     ) -> bool {
-        let close = |j: u32, c: &Carrier| j != exclude && torus.distance_sq(x, y, c.x, c.y) <= r2;
-        // Bit (dy + 1) * 3 + dx + 1 of the block mask is the patch at offset (dx, dy); the
-        // rows' bits spread to 0, 3 and 6 make `columns * rows` the box's bits.
-        let rows = (rows & 1) | (rows & 2) << 2 | (rows & 4) << 4;
         // SAFETY: the entries of a world's block are below its patch count (Torus), the
         // index's length by this function's contract.
-        let mut mask = unsafe { self.occupancy_of(block) } & (columns * rows);
+        let occupied = unsafe { self.occupancy_of(block) } & box_bits(columns, rows);
+        self.any_in_occupied(torus, here, block, occupied, x, y, r2, exclude)
+    }
+
+    /// [`Fleet::any_in_block`] with the patches to visit given: bit k for `block[k]`
+    /// (those of the box that hold a carrier).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(super) fn any_in_occupied(
+        &self,
+        torus: &Torus,
+        here: usize,
+        block: &[u32; 9],
+        occupied: u32,
+        x: f64,
+        y: f64,
+        r2: f64,
+        exclude: u32,
+    ) -> bool {
+        let close = |j: u32, c: &Carrier| j != exclude && torus.distance_sq(x, y, c.x, c.y) <= r2;
+        let mut mask = occupied;
         if mask & 1 << 4 != 0 && self.any_on_patch(here, close) {
             return true;
         }
@@ -443,6 +494,32 @@ mod tests {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
         fleet.place(&cfg, &torus, &vec![false; torus.num_patches()], &mut rng).unwrap();
         fleet.crowded(&Torus::new(1, 1), 0, 0.8);
+    }
+
+    /// The AVX2 gather gives the occupancy head by head: on random blocks of a fleet's
+    /// index, empty and crowded patches, at both ends of the world.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn gathered_occupancy_is_read_occupancy() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        for (w, h, c) in [(33, 33, 100), (65, 40, 1000), (300, 7, 50)] {
+            let cfg = Config { world_width: w, world_height: h, num_carriers: c, ..Default::default() };
+            let torus = Torus::new(w as usize, h as usize);
+            let mut fleet = Fleet::new(&cfg, torus.num_patches(), 1, Vec::new());
+            fleet.place(&cfg, &torus, &vec![false; torus.num_patches()], &mut rng).unwrap();
+            let mut seen = [false; 2];
+            for p in (0..torus.num_patches()).step_by(3).chain([0, torus.num_patches() - 1]) {
+                let block = torus.block9_of(p);
+                // SAFETY: the CPU has AVX2 (checked), the block is the world's.
+                let (gathered, read) = unsafe { (occupancy_avx2(&fleet.patches, &block), fleet.occupancy_of(&block)) };
+                assert_eq!(gathered, read, "patch {p} of {w} x {h}");
+                seen[(read != 0) as usize] = true;
+            }
+            assert!(seen[0] && seen[1], "{w} x {h}: both empty and occupied blocks");
+        }
     }
 
     /// visit_within (the 5 x 5 path of the service, the general box, the whole world)

@@ -20,7 +20,7 @@
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
-use super::index::{prefetch, prefetch_triple, prefetch_whole, Separation};
+use super::index::{box_bits, prefetch, prefetch_triple, prefetch_whole, Separation};
 use super::{Choice, Fleet, TurnContext, NONE};
 use crate::torus::Torus;
 
@@ -34,10 +34,9 @@ pub(crate) struct TurnPlan {
     /// The 3 x 3 block of the carrier's patch (`Torus::block9_of`): its patch is
     /// `block[4]`, its von Neumann neighbours N, E, S, W are `block[7]`, `[5]`, `[1]`, `[3]`.
     pub block: [u32; 9],
-    /// The columns and rows of the block that can hold a carrier within the separation
-    /// radius of it ([`Separation::block_box`]).
-    pub columns: u8,
-    pub rows: u8,
+    /// The patches of the block that can hold a carrier within the separation radius of it
+    /// ([`Separation::block_box`]), as bits of the block ([`box_bits`]).
+    pub near: u16,
     /// phi_de - kappa phi_hz on each neighbour.
     pub utility: [f64; 4],
 }
@@ -161,7 +160,7 @@ impl<'a> PlanInputs<'a> {
             let s = start[order[k] as usize];
             let plan = &mut out[j];
             let (columns, rows) = self.sep.block_box(s.x, s.y).expect("planned turns have a radius below one patch");
-            (plan.columns, plan.rows) = (columns as u8, rows as u8);
+            plan.near = box_bits(columns, rows) as u16;
             let neighbours = plan.neighbours();
             for (u, q) in plan.utility.iter_mut().zip(neighbours) {
                 // SAFETY: a patch of the world's block, below its patch count, the fields'
@@ -282,23 +281,36 @@ const PREFETCH_NEAR: usize = 8;
 const PREFETCH_NEIGHBOURS: usize = 4;
 
 impl Fleet {
-    /// Every carrier's greedy turn in a large world (in this tick's order, shuffled before),
-    /// with `then` run on the second thread once it has planned them; without a plan (the
+    /// A fresh turn order (SPEC 6.4) and every carrier's greedy turn in it, in a large
+    /// world, with `then` run on the second thread once it has planned them; without a plan (the
     /// scenario rules that act at a turn, imperfect sensing, a separation radius of a
     /// patch or more) the turns prefetch on their own ([`Fleet::greedy_turns`]).
     pub(crate) fn large_world_turns(&mut self, cx: &mut TurnContext<'_>, then: impl FnOnce() + Send) {
         cx.check_sizes(self);
         let sep = Separation::new(cx.torus, cx.cfg.separation_radius);
         if self.sensor.is_some() || self.has_turn_rules() || !sep.has_box() {
-            rayon::join(|| self.greedy_turns(cx, true), then);
+            let moves = || {
+                self.shuffle_order(cx.rng);
+                self.greedy_turns(cx, true)
+            };
+            rayon::join(moves, then);
             return;
         }
-        // SPEC 7.1's coverage bumps, all before the moves (as in Fleet::greedy_turns), and
-        // where each carrier stands: its patch and position at its turn.
-        cx.coverage.bump_each(cx.torus, self.carriers.iter().map(|c| c.patch));
+        // The turn order (SPEC 6.4) and, at the same time, SPEC 7.1's coverage bumps, all
+        // before the moves (as in Fleet::greedy_turns), with where each carrier stands: its
+        // patch and position at its turn.
         let mut plans = std::mem::take(&mut self.plans);
-        plans.start.clear();
-        plans.start.extend(self.carriers.iter().map(|c| Start { x: c.x, y: c.y, patch: c.patch }));
+        let (torus, rng, coverage) = (cx.torus, &mut *cx.rng, &mut *cx.coverage);
+        let (carriers, order, order_shuffle) = (&self.carriers, &mut self.order, &self.order_shuffle);
+        let start = &mut plans.start;
+        rayon::join(
+            || order_shuffle.shuffle(order, rng),
+            || {
+                start.clear();
+                start.extend(carriers.iter().map(|c| Start { x: c.x, y: c.y, patch: c.patch }));
+                coverage.bump_each(torus, start.iter().map(|s| s.patch));
+            },
+        );
         // The order does not change during the moves: the second thread reads it too.
         let order = std::mem::take(&mut self.order);
         let field = match cx.utility {
@@ -321,8 +333,33 @@ impl Fleet {
         self.plans = plans;
     }
 
-    /// The turns of [`Fleet::large_world_turns`], reading their plans from `board`.
+    /// The turns of [`Fleet::large_world_turns`], reading their plans from `board`:
+    /// compiled for AVX2 too, for a CPU that has it (the separation check's occupancy of a
+    /// block as one gather, [`super::index::occupancy_avx2`]; the same bits either way).
     fn planned_turns(&mut self, cx: &mut TurnContext<'_>, inputs: &PlanInputs<'_>, board: &Board<'_>) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.planned_turns_avx2(cx, inputs, board) };
+        }
+        self.planned_turns_with::<false>(cx, inputs, board)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn planned_turns_avx2(&mut self, cx: &mut TurnContext<'_>, inputs: &PlanInputs<'_>, board: &Board<'_>) {
+        self.planned_turns_with::<true>(cx, inputs, board)
+    }
+
+    /// [`Fleet::planned_turns`], with the occupancy gathered by AVX2 (`GATHER`, only on a CPU
+    /// that has it) or read head by head.
+    #[inline(always)]
+    fn planned_turns_with<const GATHER: bool>(
+        &mut self,
+        cx: &mut TurnContext<'_>,
+        inputs: &PlanInputs<'_>,
+        board: &Board<'_>,
+    ) {
         let order = inputs.order;
         let (sep, n) = (inputs.sep, order.len());
         // Plans of turns below `ready` are done.
@@ -335,7 +372,7 @@ impl Fleet {
             // sizes were checked (`TurnContext::check_sizes`).
             unsafe {
                 self.prefetch_planned(k, order, board, cx);
-                self.planned_turn(order[k] as usize, board.get(k), cx, sep);
+                self.planned_turn::<GATHER>(order[k] as usize, board.get(k), cx, sep);
             }
         }
     }
@@ -380,15 +417,32 @@ impl Fleet {
     ///
     /// # Safety
     ///
-    /// `plan` is carrier `i`'s, for this world, which has as many patches as the index.
+    /// `plan` is carrier `i`'s, for this world, which has as many patches as the index;
+    /// with `GATHER` the CPU has AVX2.
     #[inline(always)]
-    unsafe fn planned_turn(&mut self, i: usize, plan: &TurnPlan, cx: &mut TurnContext<'_>, sep: &Separation) {
+    unsafe fn planned_turn<const GATHER: bool>(
+        &mut self,
+        i: usize,
+        plan: &TurnPlan,
+        cx: &mut TurnContext<'_>,
+        sep: &Separation,
+    ) {
         let c = &self.carriers[i];
         let here = plan.block[4] as usize;
         debug_assert_eq!(here, c.patch as usize);
-        let (columns, rows) = (plan.columns as u32, plan.rows as u32);
-        // SAFETY: the block is the world's (the contract).
-        if unsafe { self.any_in_block(cx.torus, here, &plan.block, columns, rows, c.x, c.y, sep.r2, i as u32) } {
+        // SAFETY: the block is the world's (the contract), and with GATHER the CPU has AVX2.
+        let occupancy = unsafe {
+            #[cfg(target_arch = "x86_64")]
+            if GATHER {
+                super::index::occupancy_avx2(&self.patches, &plan.block)
+            } else {
+                self.occupancy_of(&plan.block)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            self.occupancy_of(&plan.block)
+        };
+        let occupied = occupancy & plan.near as u32;
+        if self.any_in_occupied(cx.torus, here, &plan.block, occupied, c.x, c.y, sep.r2, i as u32) {
             self.sidestep(i, cx);
             return;
         }
