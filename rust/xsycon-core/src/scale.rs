@@ -1,11 +1,12 @@
 //! When the large-world paths switch on (docs/benchmarks.md, "Scale"): from this many
-//! patches, a tick prefetches what the coming carrier turns read, updates phi_de and phi_hz
-//! on two threads, and (in [`crate::Simulation::step`]) computes the next tick's fields
+//! patches, a tick's greedy turns are planned on a second thread ahead of the moves
+//! (fleet/plan.rs) and prefetch what the coming turns read, phi_de and phi_hz are updated
+//! on two threads, and (in [`crate::Simulation::step`]) the next tick's fields are computed
 //! during the moves (fields/ahead.rs); a large world's arrays get huge pages (pages.rs).
-//! All give bit for bit the results of the plain paths
-//! (a prefetch is only a hint; each field's arithmetic is unchanged), which the tests check
-//! by moving the threshold; below it the arrays fit in the caches and the plain paths are
-//! faster.
+//! All give bit for bit the results of the plain paths (a plan is computed from what the
+//! moves do not change, a prefetch is only a hint, each field's arithmetic is unchanged),
+//! which the tests check by moving the threshold; below it the arrays fit in the caches
+//! and the plain paths are faster.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 

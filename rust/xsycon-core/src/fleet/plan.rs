@@ -252,9 +252,16 @@ impl Board<'_> {
         if self.claim(c) {
             self.compute(c, inputs);
         } else {
-            // The helper claimed it and is computing it now.
+            // The helper claimed it and is computing it now (some microseconds), unless its
+            // thread was descheduled: then give the core back now and then.
+            let mut spins = 0u32;
             while self.states[c].load(Ordering::Acquire) != DONE {
-                std::hint::spin_loop();
+                spins += 1;
+                if spins.is_multiple_of(4096) {
+                    std::thread::yield_now();
+                } else {
+                    std::hint::spin_loop();
+                }
             }
         }
         ((c + 1) * CHUNK).min(self.len)
