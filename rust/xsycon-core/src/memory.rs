@@ -38,10 +38,16 @@ pub fn large_world_bytes_per_patch(cfg: &Config) -> u64 {
     }
 }
 
+/// Bytes per carrier a large world adds: its turn's plan and where it stands as the moves
+/// begin (fleet/plan.rs).
+pub fn large_world_bytes_per_carrier(cfg: &Config) -> u64 {
+    crate::scale::is_large(cfg.num_patches()) as u64 * crate::fleet::BYTES_PER_PLANNED_CARRIER as u64
+}
+
 /// Estimated bytes of one world of `cfg` (a [`crate::Simulation`]).
 pub fn world_bytes(cfg: &Config) -> u64 {
     cfg.num_patches() as u64 * (BYTES_PER_PATCH + scenario_bytes_per_patch(cfg) + large_world_bytes_per_patch(cfg))
-        + cfg.num_carriers as u64 * BYTES_PER_CARRIER
+        + cfg.num_carriers as u64 * (BYTES_PER_CARRIER + large_world_bytes_per_carrier(cfg))
         + cfg.max_active_des as u64 * BYTES_PER_DEMAND
         + 4096
 }
@@ -97,6 +103,8 @@ mod tests {
         assert_eq!(size_of::<Carrier>(), 48);
         assert_eq!(size_of::<PatchSlot>(), 4 + 4);
         assert_eq!(BYTES_PER_CARRIER, 73);
+        // A plan: a 3 x 3 block of u32, the box's bits, four f64; where a carrier stands.
+        assert_eq!(crate::fleet::BYTES_PER_PLANNED_CARRIER, 72 + 24);
     }
 
     #[test]
@@ -111,10 +119,10 @@ mod tests {
 
     #[test]
     fn the_largest_world_of_the_scale_table_fits_easily() {
-        // 2049 x 2049 with 400,000 carriers: about 0.58 GB, far below this machine's 24 GB.
+        // 2049 x 2049 with 400,000 carriers: about 0.62 GB, far below this machine's 24 GB.
         let t: toml::Table =
             "world_width = 2049\nworld_height = 2049\nnum_carriers = 400000\nmax_active_des = 116000".parse().unwrap();
         let b = world_bytes(&Config::from_table(t).unwrap());
-        assert!((3.5e8..6e8).contains(&(b as f64)), "{b}");
+        assert!((5.5e8..7e8).contains(&(b as f64)), "{b}");
     }
 }

@@ -50,6 +50,10 @@ impl TurnPlan {
     }
 }
 
+/// Bytes a large world holds per carrier for its turn's plan and where it stands
+/// (src/memory.rs).
+pub(crate) const BYTES_PER_PLANNED_CARRIER: usize = std::mem::size_of::<TurnPlan>() + std::mem::size_of::<Start>();
+
 /// Where a carrier stands as the moves begin: what its plan is computed from.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Start {
