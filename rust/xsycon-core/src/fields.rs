@@ -10,6 +10,8 @@ use crate::pages::AlignedBuf;
 use crate::torus::Torus;
 
 mod ahead;
+mod banded;
+use banded::{decay_demand_diffuse_into_body, decay_hazard_diffuse_into_body};
 mod sums;
 mod transport;
 
@@ -91,6 +93,18 @@ simd_dispatch!(
     diffuse, diffuse_avx512, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
 );
 
+simd_dispatch!(
+    /// phi_hz's [`decay_hazard_into`] then [`diffuse`] with moore8 (`cfg`'s rates), in one
+    /// sweep over bands of rows (fields/banded.rs): the same values. For fields at least
+    /// three rows high.
+    decay_hazard_diffuse_into, decay_hazard_diffuse_into_avx512, decay_hazard_diffuse_into_avx2, decay_hazard_diffuse_into_body, (src: &[f64], dst: &mut [f64], blocked: &[bool], cfg: &Config, width: usize, scratch: &mut DiffusionScratch)
+);
+simd_dispatch!(
+    /// phi_de's [`decay_demand_into`] then [`diffuse`] with moore8 (`cfg`'s rates), in one
+    /// sweep over bands of rows (fields/banded.rs): the same values. For fields at least
+    /// three rows high.
+    decay_demand_diffuse_into, decay_demand_diffuse_into_avx512, decay_demand_diffuse_into_avx2, decay_demand_diffuse_into_body, (src: &[f64], dst: &mut [f64], cfg: &Config, width: usize, scratch: &mut DiffusionScratch)
+);
 simd_dispatch!(
     /// The greedy utility before its crowding and noise terms (SPEC 7.3), per patch:
     /// `u = de - kappa hz`, the turn's own two operations in its order.

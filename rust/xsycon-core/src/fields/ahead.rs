@@ -24,8 +24,9 @@
 //! tick (`Fields::hz_changed`).
 
 use super::{
-    decay_demand_into, decay_demand_one, decay_hazard_into, diffuse, moore8_combine, moore8_weights, row3,
-    sum_and_sumsq, utility_into, vonneumann4_combine, vonneumann4_sum, vonneumann4_weights, DiffusionScratch, Medium,
+    decay_demand_diffuse_into, decay_demand_into, decay_demand_one, decay_hazard_diffuse_into, decay_hazard_into,
+    diffuse, moore8_combine, moore8_weights, row3, sum_and_sumsq, utility_into, vonneumann4_combine, vonneumann4_sum,
+    vonneumann4_weights, DiffusionScratch, Medium,
 };
 use crate::config::{Config, Diffusion};
 use crate::map::Map;
@@ -168,18 +169,30 @@ impl LookAhead<'_> {
         let (de_now, hz_now, sources) = (self.de, self.hz, self.hazard_sources);
         let (scratch_de, scratch_hz, prev_hz, de_sums) = (self.scratch_de, self.scratch_hz, self.prev_hz, self.de_sums);
         let (next_hz, next_de) = (&mut a.hz, &mut a.de);
+        // Plain moore8 transport on a field of three rows or more: decay and diffusion in
+        // one sweep (fields/banded.rs), the same values as the two kernels one after the other.
+        let w = self.torus.width;
+        let banded = plain && cfg.diffusion == Diffusion::Moore8 && n >= 3 * w;
         rayon::join(
             || {
                 *de_sums = sum_and_sumsq(de_now);
                 crate::pages::buffer_of_len(next_hz, n);
-                decay_hazard_into(hz_now, next_hz, 1.0 - cfg.decay_hz, sources, cfg.hz_source);
-                medium.transport(next_hz, cfg.diff_hz, scratch_hz, prev_hz);
+                if banded {
+                    decay_hazard_diffuse_into(hz_now, next_hz, sources, cfg, w, scratch_hz);
+                } else {
+                    decay_hazard_into(hz_now, next_hz, 1.0 - cfg.decay_hz, sources, cfg.hz_source);
+                    medium.transport(next_hz, cfg.diff_hz, scratch_hz, prev_hz);
+                }
             },
             || {
                 if plain {
                     crate::pages::buffer_of_len(next_de, n);
-                    decay_demand_into(de_now, next_de, 1.0 - cfg.decay_de, cfg.leak_de);
-                    diffuse(next_de, self.torus.width, cfg.diff_de, cfg.diffusion, scratch_de);
+                    if banded {
+                        decay_demand_diffuse_into(de_now, next_de, cfg, w, scratch_de);
+                    } else {
+                        decay_demand_into(de_now, next_de, 1.0 - cfg.decay_de, cfg.leak_de);
+                        diffuse(next_de, w, cfg.diff_de, cfg.diffusion, scratch_de);
+                    }
                 }
             },
         );

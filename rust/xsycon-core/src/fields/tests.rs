@@ -216,3 +216,57 @@ fn utility_kernel_is_the_turns_arithmetic() {
         }
     }
 }
+
+/// The banded sweep (fields/banded.rs), in every kernel tier this CPU has, gives the decay
+/// then the moore8 diffusion of the plain loops bit for bit: fields of one band and of
+/// several, with a last band short or full, both decays, with and without the leak.
+#[test]
+fn banded_decay_and_diffusion_are_the_two_passes() {
+    type Banded = (
+        &'static str,
+        fn(&[f64], &mut [f64], &[bool], &Config, usize, &mut DiffusionScratch),
+        fn(&[f64], &mut [f64], &Config, usize, &mut DiffusionScratch),
+    );
+    #[allow(unused_mut)]
+    let mut tiers: Vec<Banded> = vec![("plain loops", decay_hazard_diffuse_into_body, decay_demand_diffuse_into_body)];
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY (each closure): a tier is only listed where the CPU has its features.
+        if has_avx512() {
+            tiers.push((
+                "AVX-512",
+                |s, d, b, c, w, x| unsafe { decay_hazard_diffuse_into_avx512(s, d, b, c, w, x) },
+                |s, d, c, w, x| unsafe { decay_demand_diffuse_into_avx512(s, d, c, w, x) },
+            ));
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            tiers.push((
+                "AVX2",
+                |s, d, b, c, w, x| unsafe { decay_hazard_diffuse_into_avx2(s, d, b, c, w, x) },
+                |s, d, c, w, x| unsafe { decay_demand_diffuse_into_avx2(s, d, c, w, x) },
+            ));
+        }
+    }
+    for (w, h) in [(33, 33), (7, 3), (5, 17), (40, 16), (40, 32), (40, 47), (1025, 20)] {
+        let n = w * h;
+        let src = pseudo_random_field(n);
+        let blocked: Vec<bool> = (0..n).map(|i| i % 11 == 3).collect();
+        for leak in [0.0, 0.05] {
+            let cfg = Config { leak_de: leak, ..Config::default() };
+            let mut scratch = DiffusionScratch::default();
+            let (mut hz, mut de) = (vec![0.0; n], vec![0.0; n]);
+            decay_hazard_into_body(&src, &mut hz, 1.0 - cfg.decay_hz, &blocked, cfg.hz_source);
+            diffuse_body(&mut hz, w, cfg.diff_hz, Diffusion::Moore8, &mut scratch);
+            decay_demand_into_body(&src, &mut de, 1.0 - cfg.decay_de, cfg.leak_de);
+            diffuse_body(&mut de, w, cfg.diff_de, Diffusion::Moore8, &mut scratch);
+            for (name, banded_hz, banded_de) in &tiers {
+                let (mut got_hz, mut got_de) = (vec![-1.0; n], vec![-1.0; n]);
+                banded_hz(&src, &mut got_hz, &blocked, &cfg, w, &mut scratch);
+                banded_de(&src, &mut got_de, &cfg, w, &mut scratch);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got_hz), bits(&hz), "phi_hz, {name}, {w} x {h}, leak {leak}");
+                assert_eq!(bits(&got_de), bits(&de), "phi_de, {name}, {w} x {h}, leak {leak}");
+            }
+        }
+    }
+}
