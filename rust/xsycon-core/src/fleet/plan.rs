@@ -5,8 +5,8 @@
 //! moves only at its own turn, so at its turn it still stands where the moves began, and
 //! during the moves nothing writes the obstructed layer or the fields. What a turn reads
 //! from those alone is its [`TurnPlan`]: the patches of its 3 x 3 block that the
-//! separation check visits, its four von Neumann neighbours, which of them are open and
-//! their phi_de - kappa phi_hz. The tick's turn order is known when the moves begin
+//! separation check visits, its four von Neumann neighbours and their phi_de - kappa
+//! phi_hz (whether a neighbour is open the turn reads beside its count). The tick's turn order is known when the moves begin
 //! (SPEC 6.4), so a second thread computes the plans in that order, chunk by chunk, ahead
 //! of the turns, which then read them from one sequential stream instead of computing
 //! them (some sixty instructions) and fetching the fields' lines themselves.
@@ -175,10 +175,23 @@ impl<'a> PlanInputs<'a> {
     }
 }
 
-/// A chunk's state in the [`Board`].
+/// A chunk's state in the [`Board`]: free, being computed, done, or abandoned by a panic
+/// (which the moving thread then raises instead of waiting for ever).
 const FREE: u8 = 0;
 const CLAIMED: u8 = 1;
 const DONE: u8 = 2;
+const POISONED: u8 = 3;
+
+/// Marks a chunk abandoned if its computing unwinds.
+struct PoisonOnPanic<'a>(&'a AtomicU8);
+
+impl Drop for PoisonOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(POISONED, Ordering::Release);
+        }
+    }
+}
 
 /// The plans of a tick's turns and who computes which chunk of them.
 #[derive(Debug, Default)]
@@ -205,6 +218,8 @@ pub(crate) struct Board<'a> {
     plans: *mut TurnPlan,
     len: usize,
     states: &'a [AtomicU8],
+    /// The board borrows the plans it points into.
+    _plans: std::marker::PhantomData<&'a mut [TurnPlan]>,
 }
 
 // SAFETY: a chunk of `plans` is written only by the thread whose claim of it succeeded,
@@ -222,7 +237,7 @@ impl Board<'_> {
         for s in &states[..chunks] {
             s.store(FREE, Ordering::Relaxed);
         }
-        Board { plans: plans.as_mut_ptr(), len: turns, states: &states[..chunks] }
+        Board { plans: plans.as_mut_ptr(), len: turns, states: &states[..chunks], _plans: std::marker::PhantomData }
     }
 
     /// Claim chunk `c` for this thread; whether the claim succeeded.
@@ -236,6 +251,7 @@ impl Board<'_> {
         // SAFETY: the claim makes this thread the chunk's only writer, and nobody reads it
         // before it is DONE; the range lies within the `len` plans.
         let out = unsafe { std::slice::from_raw_parts_mut(self.plans.add(turns.start), turns.len()) };
+        let _poison = PoisonOnPanic(&self.states[c]);
         inputs.plan_into(turns, out);
         self.states[c].store(DONE, Ordering::Release);
     }
@@ -260,6 +276,10 @@ impl Board<'_> {
             // thread was descheduled: then give the core back now and then.
             let mut spins = 0u32;
             while self.states[c].load(Ordering::Acquire) != DONE {
+                assert!(
+                    self.states[c].load(Ordering::Relaxed) != POISONED,
+                    "planning turns on the other thread panicked"
+                );
                 spins += 1;
                 if spins.is_multiple_of(4096) {
                     std::thread::yield_now();
