@@ -15,7 +15,7 @@ mod plan;
 mod rules;
 
 use index::Separation;
-pub(crate) use plan::BYTES_PER_PLANNED_CARRIER;
+pub(crate) use plan::{turns_are_planned, BYTES_PER_PLANNED_CARRIER};
 pub use rules::{Battery, Failures};
 
 /// "No carrier": the end of a patch's list in the spatial index.

@@ -28,10 +28,11 @@ pub fn scenario_bytes_per_patch(cfg: &Config) -> u64 {
 /// Bytes per patch a large world adds (src/scale.rs): phi_hz's own diffusion scratch, for
 /// the two fields updated at once, and the next tick's phi_de and phi_hz computed during
 /// the moves (fields/ahead.rs), with phi_hz's own field before transport under walls or
-/// wind; in a crowded world, phi_de - kappa phi_hz of this tick and the next.
+/// wind; in a crowded world whose turns are not planned (fleet/plan.rs), phi_de - kappa
+/// phi_hz of this tick and the next.
 pub fn large_world_bytes_per_patch(cfg: &Config) -> u64 {
     if crate::scale::is_large(cfg.num_patches()) {
-        let utility = crate::scale::utility_pays(cfg.num_patches(), cfg.num_carriers as usize) as u64 * 16;
+        let utility = crate::scale::look_ahead_makes_utility(cfg) as u64 * 16;
         8 + 8 + 8 + (cfg.map.is_some() || cfg.wind.is_some()) as u64 * 8 + utility
     } else {
         0
@@ -41,7 +42,8 @@ pub fn large_world_bytes_per_patch(cfg: &Config) -> u64 {
 /// Bytes per carrier a large world adds: its turn's plan and where it stands as the moves
 /// begin (fleet/plan.rs).
 pub fn large_world_bytes_per_carrier(cfg: &Config) -> u64 {
-    crate::scale::is_large(cfg.num_patches()) as u64 * crate::fleet::BYTES_PER_PLANNED_CARRIER as u64
+    let planned = crate::scale::is_large(cfg.num_patches()) && crate::fleet::turns_are_planned(cfg);
+    planned as u64 * crate::fleet::BYTES_PER_PLANNED_CARRIER as u64
 }
 
 /// Estimated bytes of one world of `cfg` (a [`crate::Simulation`]).
@@ -119,10 +121,10 @@ mod tests {
 
     #[test]
     fn the_largest_world_of_the_scale_table_fits_easily() {
-        // 2049 x 2049 with 400,000 carriers: about 0.62 GB, far below this machine's 24 GB.
+        // 2049 x 2049 with 400,000 carriers: about 0.55 GB, far below this machine's 24 GB.
         let t: toml::Table =
             "world_width = 2049\nworld_height = 2049\nnum_carriers = 400000\nmax_active_des = 116000".parse().unwrap();
         let b = world_bytes(&Config::from_table(t).unwrap());
-        assert!((5.5e8..7e8).contains(&(b as f64)), "{b}");
+        assert!((4.5e8..6.5e8).contains(&(b as f64)), "{b}");
     }
 }

@@ -34,6 +34,17 @@ pub fn utility_pays(num_patches: usize, num_carriers: usize) -> bool {
     num_carriers.saturating_mul(20) >= num_patches
 }
 
+/// Whether the look-ahead of a world of `cfg` makes phi_de - kappa phi_hz for the next
+/// tick's turns: when it pays ([`utility_pays`]), for turns that read the fields directly
+/// (without `[sensing]`, whose turns read each field through the sensor) and are not
+/// planned (fleet/plan.rs: the plans read the two fields on the second core, and one pass
+/// less over memory there measured 1.03x at 1025^2 with 100,000 carriers).
+pub(crate) fn look_ahead_makes_utility(cfg: &crate::Config) -> bool {
+    utility_pays(cfg.num_patches(), cfg.num_carriers as usize)
+        && cfg.sensing.is_none()
+        && !crate::fleet::turns_are_planned(cfg)
+}
+
 /// The current threshold.
 pub fn large_world_patches() -> usize {
     LARGE_WORLD_PATCHES.load(Ordering::Relaxed)

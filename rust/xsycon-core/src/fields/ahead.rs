@@ -197,9 +197,7 @@ impl LookAhead<'_> {
             },
         );
         a.has_de = plain;
-        // With imperfect sensing a turn reads each field through its sensor instead.
-        let pays = crate::scale::utility_pays(n, cfg.num_carriers as usize);
-        a.has_utility = a.has_de && cfg.sensing.is_none() && pays;
+        a.has_utility = a.has_de && crate::scale::look_ahead_makes_utility(cfg);
         if a.has_utility {
             crate::pages::buffer_of_len(&mut a.utility, n);
             // Element by element: the halves give the same values as one pass.

@@ -66,14 +66,20 @@ impl Separation {
         // Taken a hair early, which can only add a patch whose carriers then fail the
         // distance test.
         const HAIR: f64 = 1e-9;
-        let small = (0.0..1.0).contains(&radius) && torus.width >= 3 && torus.height >= 3;
-        let sides = small.then_some((radius - 0.5 + HAIR, 0.5 - radius - HAIR));
+        let sides =
+            Self::boxed(radius, torus.width, torus.height).then_some((radius - 0.5 + HAIR, 0.5 - radius - HAIR));
         Separation { radius, r2: radius * radius, sides }
     }
 
     /// Whether the check visits a box within the 3 x 3 block ([`Separation::block_box`]).
     pub(super) fn has_box(&self) -> bool {
         self.sides.is_some()
+    }
+
+    /// Whether the check for `radius` on a `width` x `height` world has a box: a radius
+    /// below one patch, on a world at least 3 wide and high.
+    pub(super) fn boxed(radius: f64, width: usize, height: usize) -> bool {
+        (0.0..1.0).contains(&radius) && width >= 3 && height >= 3
     }
 
     /// For a radius below one patch: the columns and rows (bits 0, 1, 2 for offsets -1, 0,

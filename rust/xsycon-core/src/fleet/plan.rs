@@ -22,7 +22,20 @@ use std::sync::atomic::{AtomicU8, Ordering};
 
 use super::index::{box_bits, prefetch, prefetch_triple, prefetch_whole, Separation};
 use super::{Choice, Fleet, TurnContext, NONE};
+use crate::config::Config;
 use crate::torus::Torus;
+
+/// Whether a large world's greedy turns under `cfg` are planned: without the scenario rules
+/// that act at a turn (`[failures]`, `[battery]`) and without `[sensing]`, for a separation
+/// radius below a patch on a world at least 3 x 3 (a box within the block). Otherwise the
+/// turns prefetch on their own ([`Fleet::greedy_turns`]).
+pub(crate) fn turns_are_planned(cfg: &Config) -> bool {
+    let (w, h) = (cfg.world_width as usize, cfg.world_height as usize);
+    cfg.sensing.is_none()
+        && cfg.failures.is_none()
+        && cfg.battery.is_none()
+        && Separation::boxed(cfg.separation_radius, w, h)
+}
 
 /// Turns planned per chunk: a claim per chunk is an atomic operation, and the moving
 /// thread waits at most one chunk's computing at the start.
@@ -313,13 +326,13 @@ const PREFETCH_NEIGHBOURS: usize = 4;
 
 impl Fleet {
     /// A fresh turn order (SPEC 6.4) and every carrier's greedy turn in it, in a large
-    /// world, with `then` run on the second thread once it has planned them; without a plan (the
-    /// scenario rules that act at a turn, imperfect sensing, a separation radius of a
-    /// patch or more) the turns prefetch on their own ([`Fleet::greedy_turns`]).
+    /// world, with `then` run on the second thread once it has planned them (if
+    /// [`turns_are_planned`]; otherwise the turns prefetch on their own).
     pub(crate) fn large_world_turns(&mut self, cx: &mut TurnContext<'_>, then: impl FnOnce() + Send) {
         cx.check_sizes(self);
         let sep = Separation::new(cx.torus, cx.cfg.separation_radius);
-        if self.sensor.is_some() || self.has_turn_rules() || !sep.has_box() {
+        if !turns_are_planned(cx.cfg) {
+            debug_assert!(!sep.has_box() || cx.cfg.sensing.is_some() || self.has_turn_rules());
             let moves = || {
                 self.shuffle_order(cx.rng);
                 self.greedy_turns(cx, true)
@@ -327,6 +340,7 @@ impl Fleet {
             rayon::join(moves, then);
             return;
         }
+        debug_assert!(sep.has_box());
         // The turn order (SPEC 6.4) and, at the same time, SPEC 7.1's coverage bumps, all
         // before the moves (as in Fleet::greedy_turns), with where each carrier stands: its
         // patch and position at its turn.
