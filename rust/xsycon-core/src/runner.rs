@@ -1,6 +1,8 @@
 //! Run many independent simulations in parallel (rayon) and hand each result to the
-//! calling thread as it finishes. The caller writes, reports progress and may cancel;
-//! runs already started still finish and are handed over, so nothing finished is lost.
+//! calling thread as it finishes. The caller writes, reports progress and may cancel: a
+//! run in flight then stops at its next tick and is not handed over (a large world's run
+//! can take minutes); every finished run was handed over, so nothing finished is lost,
+//! and a resumed sweep runs the stopped ones again, with the same results (each is seeded).
 
 use crate::config::Config;
 use crate::error::{Error, Result};
@@ -22,6 +24,19 @@ impl RunTask<'_> {
     pub fn run(&self) -> Result<Summary> {
         Simulation::new(self.config.clone(), self.seed, false).map(|mut s| s.run())
     }
+
+    /// [`RunTask::run`], stopping with `Err(Error::Interrupted)` at the first tick at which
+    /// `cancel` is set.
+    pub fn run_unless(&self, cancel: &AtomicBool) -> Result<Summary> {
+        let mut sim = Simulation::new(self.config.clone(), self.seed, false)?;
+        while sim.ended().is_none() {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(Error::Interrupted);
+            }
+            sim.step();
+        }
+        Ok(sim.summary())
+    }
 }
 
 /// The most worker threads [`run_parallel`] starts, whatever `jobs` asks.
@@ -31,8 +46,8 @@ pub const MAX_THREADS: usize = 1024;
 /// [`MAX_THREADS`]). `on_event(Some((i,
 /// result)))` is called on the calling thread for each finished run, in completion
 /// order, and `on_event(None)` at least every 100 ms while waiting (for Ctrl-C checks).
-/// Returning `Break` stops new runs from starting; the function then returns
-/// `Err(Error::Interrupted)` after handing over the runs in flight. Each run is
+/// Returning `Break` stops new runs from starting and the runs in flight at their next
+/// tick (those are not handed over); the function then returns `Err(Error::Interrupted)`. Each run is
 /// independent and seeded, so results do not depend on `jobs`. Tasks are made one at a
 /// time as workers take them, so a long task list costs no memory up front.
 pub fn run_parallel<'a>(
@@ -60,7 +75,12 @@ pub fn run_parallel<'a>(
                     if cancel.load(Ordering::Relaxed) {
                         return;
                     }
-                    let _ = tx.send((i, task(i).run()));
+                    match task(i).run_unless(cancel) {
+                        Err(Error::Interrupted) => {}
+                        r => {
+                            let _ = tx.send((i, r));
+                        }
+                    }
                 });
             });
         });
@@ -92,6 +112,27 @@ pub fn run_parallel<'a>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Cancelling stops the runs in flight at their next tick: these runs would never end
+    /// on their own (no tick limit, no quota), so without it the call would not return.
+    /// None of them is handed over.
+    #[test]
+    fn cancelling_stops_the_runs_in_flight() {
+        let config = Config { max_ticks: u32::MAX, de_quota: 0, ..Default::default() };
+        let task = |i: usize| RunTask { config: &config, seed: i as u64 };
+        let mut finished = 0;
+        let r = run_parallel(4, 2, task, |e| {
+            finished += e.is_some() as usize;
+            // The first idle wake-up (100 ms in): the two runs started are in flight.
+            if e.is_none() {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        });
+        assert!(matches!(r, Err(Error::Interrupted)), "{r:?}");
+        assert_eq!(finished, 0);
+    }
 
     /// A huge `jobs` starts no more threads than there are runs (asking rayon for
     /// usize::MAX threads would never finish), with the same results as one thread.

@@ -109,12 +109,23 @@ pub(crate) fn advance(py: Python<'_>, sim: &mut Simulation, n: u64) -> PyResult<
     while left > 0 && sim.ended().is_none() {
         let done = detached(py, || {
             let start = std::time::Instant::now();
-            let mut k = 0u64;
+            // The clock is read after the first tick, then every `every` ticks: every tick
+            // when ticks are slow (a 2049^2 world with 400,000 carriers takes some 50 ms,
+            // and 64 of them would keep Ctrl-C waiting seconds), every 64 when they take
+            // less than 0.1 ms (the paper's world: some 4 us, where a read every tick
+            // would cost more than it is worth).
+            let (mut k, mut every) = (0u64, 1u64);
             while k < left && sim.ended().is_none() {
                 sim.step();
                 k += 1;
-                if k.is_multiple_of(64) && start.elapsed() > std::time::Duration::from_millis(50) {
-                    break;
+                if k.is_multiple_of(every) {
+                    let elapsed = start.elapsed();
+                    if elapsed > std::time::Duration::from_millis(50) {
+                        break;
+                    }
+                    if k == 1 && elapsed < std::time::Duration::from_micros(100) {
+                        every = 64;
+                    }
                 }
             }
             k
