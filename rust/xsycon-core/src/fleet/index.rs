@@ -6,9 +6,9 @@ use super::{Carrier, Fleet, TurnContext, NONE};
 use crate::torus::{floor_i32, Torus};
 
 /// How many turns ahead the carrier's own data, then its neighbourhood, is prefetched.
-const PREFETCH_FAR: usize = 16;
-const PREFETCH_NEAR: usize = 8;
-const PREFETCH_NEIGHBOURS: usize = 4;
+pub(super) const PREFETCH_FAR: usize = 16;
+pub(super) const PREFETCH_NEAR: usize = 8;
+pub(super) const PREFETCH_NEIGHBOURS: usize = 4;
 
 /// Ask the CPU to bring the cache line of `v[i]` closer. A hint only: it never faults and
 /// changes no value, so results are the same with and without it. The address is formed,
@@ -30,7 +30,7 @@ pub(super) fn prefetch_triple<T>(v: &[T], i: usize) {
 
 /// Prefetch both lines `v[i]` may span (as [`prefetch`], no bounds check).
 #[inline(always)]
-pub(super) fn prefetch_whole<T>(v: &[T], i: usize) {
+fn prefetch_whole<T>(v: &[T], i: usize) {
     let at = v.as_ptr().wrapping_add(i) as *const u8;
     prefetch_address(at);
     prefetch_address(at.wrapping_add(std::mem::size_of::<T>() - 1));
@@ -401,8 +401,7 @@ impl Fleet {
     #[inline]
     pub(crate) unsafe fn prefetch_turn(&self, k: usize, cx: &TurnContext<'_>, blocks: &mut BlocksAhead) {
         if let Some(&j) = self.order.get(k + PREFETCH_FAR) {
-            prefetch_whole(&self.carriers, j as usize);
-            prefetch(cx.moves, j as usize);
+            self.prefetch_carrier(j, cx.moves);
         }
         if let Some(&j) = self.order.get(k + PREFETCH_NEAR) {
             // Its 3 x 3 block, kept for the prefetch at k + PREFETCH_NEIGHBOURS and the turn.
@@ -413,9 +412,7 @@ impl Fleet {
             // The separation check reads the heads of the 3 x 3 block; the greedy choice
             // the von Neumann neighbours' counts and obstructed flags (beside the heads)
             // and fields (or utility).
-            for r in rows {
-                prefetch_triple(&self.patches, r);
-            }
+            self.prefetch_slot_rows(block);
             match cx.utility {
                 Some(u) => {
                     prefetch(u, rows[0]);
@@ -435,16 +432,44 @@ impl Fleet {
         // the first on each patch of its 3 x 3 block (whose heads are cached by now), with
         // the link to the next.
         if let Some(&j) = self.order.get(k + PREFETCH_NEIGHBOURS) {
-            for &q in blocks.of(k + PREFETCH_NEIGHBOURS) {
-                // SAFETY: a block of the world, whose size is the index's (the contract).
-                let head = unsafe { self.patches.get_unchecked(q as usize) }.head;
-                // An empty patch prefetches the turn's own carrier instead (in cache by
-                // now): a select, where a branch on emptiness was a coin flip to the
-                // predictor in each of the nine (cachegrind: 2.6 of a turn's 5.4
-                // mispredicts).
-                let listed = if head != NONE { head } else { j };
-                prefetch_whole(&self.carriers, listed as usize);
-            }
+            // SAFETY: a block of the world, whose size is the index's (the contract).
+            unsafe { self.prefetch_listed(blocks.of(k + PREFETCH_NEIGHBOURS), j) };
+        }
+    }
+
+    /// Prefetch carrier `j` (both lines it may span) and its move counter in `moves`.
+    #[inline(always)]
+    pub(super) fn prefetch_carrier(&self, j: u32, moves: &[u32]) {
+        prefetch_whole(&self.carriers, j as usize);
+        prefetch(moves, j as usize);
+    }
+
+    /// Prefetch the spatial index's rows below, at and above the centre of `block`
+    /// (`Torus::block9_of`): the heads the separation check reads, the counts and
+    /// obstructed bits of the von Neumann neighbours beside them.
+    #[inline(always)]
+    pub(super) fn prefetch_slot_rows(&self, block: &[u32; 9]) {
+        for r in [block[1], block[4], block[7]] {
+            prefetch_triple(&self.patches, r as usize);
+        }
+    }
+
+    /// Prefetch the first carrier on each patch of `block`, with its link to the next: what
+    /// the separation check of carrier `own`'s turn reads (its heads are cached by now).
+    ///
+    /// # Safety
+    ///
+    /// `block` is a block of a world with as many patches as the index.
+    #[inline(always)]
+    pub(super) unsafe fn prefetch_listed(&self, block: &[u32; 9], own: u32) {
+        for &q in block {
+            // SAFETY: by this function's contract.
+            let head = unsafe { self.patches.get_unchecked(q as usize) }.head;
+            // An empty patch prefetches the turn's own carrier instead (in cache by now): a
+            // select, where a branch on emptiness was a coin flip to the predictor in each
+            // of the nine (cachegrind: 2.6 of a turn's 5.4 mispredicts).
+            let listed = if head != NONE { head } else { own };
+            prefetch_whole(&self.carriers, listed as usize);
         }
     }
 }

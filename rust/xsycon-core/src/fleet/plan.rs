@@ -20,8 +20,8 @@
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
-use super::index::{box_bits, prefetch, prefetch_triple, prefetch_whole, Separation};
-use super::{Choice, Fleet, TurnContext, NONE};
+use super::index::{box_bits, prefetch, prefetch_triple, Separation, PREFETCH_FAR, PREFETCH_NEAR, PREFETCH_NEIGHBOURS};
+use super::{Choice, Fleet, TurnContext};
 use crate::config::Config;
 use crate::torus::Torus;
 
@@ -75,46 +75,33 @@ pub(crate) struct Start {
     pub patch: u32,
 }
 
-/// Where SPEC 7.3's phi_de - kappa phi_hz comes from.
+/// The two fields a plan reads, and kappa (SPEC 7.3's phi_de - kappa phi_hz).
 #[derive(Clone, Copy)]
-pub(crate) enum FieldPart<'a> {
-    /// Computed ahead by the look-ahead (fields/ahead.rs).
-    Utility(&'a [f64]),
-    /// Computed here, with the turn's own expression.
-    Fields { phi_de: &'a [f64], phi_hz: &'a [f64], kappa: f64 },
+pub(crate) struct FieldPart<'a> {
+    phi_de: &'a [f64],
+    phi_hz: &'a [f64],
+    kappa: f64,
 }
 
 impl FieldPart<'_> {
+    /// phi_de - kappa phi_hz at `patch`, the turn's own expression.
+    ///
     /// # Safety
     ///
     /// `patch` is below the fields' length.
     #[inline(always)]
     unsafe fn at(&self, patch: usize) -> f64 {
         // SAFETY: by this function's contract.
-        unsafe {
-            match *self {
-                FieldPart::Utility(u) => *u.get_unchecked(patch),
-                FieldPart::Fields { phi_de, phi_hz, kappa } => {
-                    *phi_de.get_unchecked(patch) - kappa * *phi_hz.get_unchecked(patch)
-                }
-            }
-        }
+        unsafe { *self.phi_de.get_unchecked(patch) - self.kappa * *self.phi_hz.get_unchecked(patch) }
     }
 
     /// Prefetch the field lines of `patch`'s row, and those of the patches above and below.
     #[inline(always)]
     fn prefetch_around(&self, patch: usize, south: usize, north: usize) {
-        let one = |v: &[f64]| {
+        for v in [self.phi_de, self.phi_hz] {
             prefetch(v, south);
             prefetch(v, north);
             prefetch_triple(v, patch);
-        };
-        match *self {
-            FieldPart::Utility(u) => one(u),
-            FieldPart::Fields { phi_de, phi_hz, .. } => {
-                one(phi_de);
-                one(phi_hz);
-            }
         }
     }
 }
@@ -140,10 +127,7 @@ impl<'a> PlanInputs<'a> {
         field: FieldPart<'a>,
     ) -> PlanInputs<'a> {
         let n = torus.num_patches();
-        let sized = match field {
-            FieldPart::Utility(u) => u.len() == n,
-            FieldPart::Fields { phi_de, phi_hz, .. } => phi_de.len() == n && phi_hz.len() == n,
-        };
+        let sized = field.phi_de.len() == n && field.phi_hz.len() == n;
         assert!(sized, "the plans' world has {n} patches, its fields another size");
         PlanInputs { torus, sep, order, start, field }
     }
@@ -318,12 +302,6 @@ impl Board<'_> {
     }
 }
 
-/// How many turns ahead the moving thread prefetches a carrier, then the rows of its
-/// neighbourhood, then the first carrier on each patch of its block (fleet/index.rs).
-const PREFETCH_FAR: usize = 16;
-const PREFETCH_NEAR: usize = 8;
-const PREFETCH_NEIGHBOURS: usize = 4;
-
 impl Fleet {
     /// A fresh turn order (SPEC 6.4) and every carrier's greedy turn in it, in a large
     /// world, with `then` run on the second thread once it has planned them (if
@@ -332,7 +310,6 @@ impl Fleet {
         cx.check_sizes(self);
         let sep = Separation::new(cx.torus, cx.cfg.separation_radius);
         if !turns_are_planned(cx.cfg) {
-            debug_assert!(!sep.has_box() || cx.cfg.sensing.is_some() || self.has_turn_rules());
             let moves = || {
                 self.shuffle_order(cx.rng);
                 self.greedy_turns(cx, true)
@@ -358,10 +335,10 @@ impl Fleet {
         );
         // The order does not change during the moves: the second thread reads it too.
         let order = std::mem::take(&mut self.order);
-        let field = match cx.utility {
-            Some(u) => FieldPart::Utility(u),
-            None => FieldPart::Fields { phi_de: cx.phi_de, phi_hz: cx.phi_hz, kappa: cx.cfg.kappa },
-        };
+        // The look-ahead makes no utility for planned turns (scale::look_ahead_makes_utility):
+        // the plans read the two fields.
+        debug_assert!(cx.utility.is_none());
+        let field = FieldPart { phi_de: cx.phi_de, phi_hz: cx.phi_hz, kappa: cx.cfg.kappa };
         {
             let Plans { start, plans, states } = &mut plans;
             let inputs = PlanInputs::new(cx.torus, &sep, &order, start, field);
@@ -433,26 +410,15 @@ impl Fleet {
     #[inline(always)]
     unsafe fn prefetch_planned(&self, k: usize, order: &[u32], board: &Board<'_>, cx: &TurnContext<'_>) {
         if let Some(&j) = order.get(k + PREFETCH_FAR) {
-            prefetch_whole(&self.carriers, j as usize);
-            prefetch(cx.moves, j as usize);
+            self.prefetch_carrier(j, cx.moves);
         }
         if k + PREFETCH_NEAR < order.len() {
             // SAFETY: by this function's contract.
-            let b = &unsafe { board.get(k + PREFETCH_NEAR) }.block;
-            for r in [b[1], b[4], b[7]] {
-                prefetch_triple(&self.patches, r as usize);
-            }
+            self.prefetch_slot_rows(&unsafe { board.get(k + PREFETCH_NEAR) }.block);
         }
         if let Some(&j) = order.get(k + PREFETCH_NEIGHBOURS) {
-            // SAFETY: by this function's contract.
-            for &q in &unsafe { board.get(k + PREFETCH_NEIGHBOURS) }.block {
-                // SAFETY: a block of the world, whose size is the index's.
-                let head = unsafe { self.patches.get_unchecked(q as usize) }.head;
-                // An empty patch prefetches the turn's own carrier instead (a select, as
-                // in Fleet::prefetch_turn).
-                let listed = if head != NONE { head } else { j };
-                prefetch_whole(&self.carriers, listed as usize);
-            }
+            // SAFETY: by this function's contract (a plan's block is the world's).
+            unsafe { self.prefetch_listed(&board.get(k + PREFETCH_NEIGHBOURS).block, j) };
         }
     }
 
