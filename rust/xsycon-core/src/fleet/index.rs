@@ -37,7 +37,7 @@ fn prefetch_whole<T>(v: &[T], i: usize) {
 }
 
 #[inline(always)]
-fn prefetch_address<T>(at: *const T) {
+pub(super) fn prefetch_address<T>(at: *const T) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: a prefetch reads nothing architecturally and never faults, whatever the
     // address.

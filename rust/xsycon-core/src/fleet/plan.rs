@@ -41,6 +41,9 @@ pub(crate) fn turns_are_planned(cfg: &Config) -> bool {
 /// thread waits at most one chunk's computing at the start.
 const CHUNK: usize = 256;
 
+/// How many turns ahead the moving thread prefetches a plan.
+const PREFETCH_PLAN: usize = 32;
+
 /// What a carrier's greedy turn reads from the world as the moves began.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct TurnPlan {
@@ -288,6 +291,17 @@ impl Board<'_> {
         ((c + 1) * CHUNK).min(self.len)
     }
 
+    /// Prefetch the plan of turn `k` (both lines it may span), in a chunk that is done: the
+    /// helper wrote it on the other core, whose cache the lines then come from (at the
+    /// turn itself that transfer was a sixth of the moving thread's stalls on an Intel
+    /// host, docs/benchmarks.md, seventeenth session). Only addresses are formed.
+    #[inline(always)]
+    pub(crate) fn prefetch(&self, k: usize) {
+        let at = self.plans.wrapping_add(k) as *const u8;
+        super::index::prefetch_address(at);
+        super::index::prefetch_address(at.wrapping_add(std::mem::size_of::<TurnPlan>() - 1));
+    }
+
     /// The plan of turn `k`.
     ///
     /// # Safety
@@ -387,12 +401,15 @@ impl Fleet {
         // Plans of turns below `ready` are done.
         let mut ready = 0;
         for k in 0..n {
-            if k + PREFETCH_NEAR >= ready && ready < n {
+            if k + PREFETCH_PLAN >= ready && ready < n {
                 ready = board.acquire(ready, inputs);
             }
-            // SAFETY: turns up to k + PREFETCH_NEAR (or the last) are below `ready`; the
+            // SAFETY: turns up to k + PREFETCH_PLAN (or the last) are below `ready`; the
             // sizes were checked (`TurnContext::check_sizes`).
             unsafe {
+                if k + PREFETCH_PLAN < n {
+                    board.prefetch(k + PREFETCH_PLAN);
+                }
                 self.prefetch_planned(k, order, board, cx);
                 self.planned_turn::<GATHER>(order[k] as usize, board.get(k), cx, sep);
             }
