@@ -31,13 +31,19 @@ pub(super) fn prefetch_triple<T>(v: &[T], i: usize) {
 /// Prefetch both lines `v[i]` may span (as [`prefetch`], no bounds check).
 #[inline(always)]
 fn prefetch_whole<T>(v: &[T], i: usize) {
-    let at = v.as_ptr().wrapping_add(i) as *const u8;
+    prefetch_whole_at(v.as_ptr().wrapping_add(i));
+}
+
+/// Prefetch both lines the `T` at `at` may span. Only the addresses are formed.
+#[inline(always)]
+pub(super) fn prefetch_whole_at<T>(at: *const T) {
+    let at = at as *const u8;
     prefetch_address(at);
     prefetch_address(at.wrapping_add(std::mem::size_of::<T>() - 1));
 }
 
 #[inline(always)]
-pub(super) fn prefetch_address<T>(at: *const T) {
+fn prefetch_address<T>(at: *const T) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: a prefetch reads nothing architecturally and never faults, whatever the
     // address.

@@ -20,7 +20,10 @@
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
-use super::index::{box_bits, prefetch, prefetch_triple, Separation, PREFETCH_FAR, PREFETCH_NEAR, PREFETCH_NEIGHBOURS};
+use super::index::{
+    box_bits, prefetch, prefetch_triple, prefetch_whole_at, Separation, PREFETCH_FAR, PREFETCH_NEAR,
+    PREFETCH_NEIGHBOURS,
+};
 use super::{Choice, Fleet, TurnContext};
 use crate::config::Config;
 use crate::torus::Torus;
@@ -294,12 +297,10 @@ impl Board<'_> {
     /// Prefetch the plan of turn `k` (both lines it may span), in a chunk that is done: the
     /// helper wrote it on the other core, whose cache the lines then come from (at the
     /// turn itself that transfer was a sixth of the moving thread's stalls on an Intel
-    /// host, docs/benchmarks.md, seventeenth session). Only addresses are formed.
+    /// host, docs/benchmarks.md, seventeenth session).
     #[inline(always)]
-    pub(crate) fn prefetch(&self, k: usize) {
-        let at = self.plans.wrapping_add(k) as *const u8;
-        super::index::prefetch_address(at);
-        super::index::prefetch_address(at.wrapping_add(std::mem::size_of::<TurnPlan>() - 1));
+    fn prefetch(&self, k: usize) {
+        prefetch_whole_at(self.plans.wrapping_add(k));
     }
 
     /// The plan of turn `k`.
@@ -404,12 +405,12 @@ impl Fleet {
             if k + PREFETCH_PLAN >= ready && ready < n {
                 ready = board.acquire(ready, inputs);
             }
+            if k + PREFETCH_PLAN < n {
+                board.prefetch(k + PREFETCH_PLAN);
+            }
             // SAFETY: turns up to k + PREFETCH_PLAN (or the last) are below `ready`; the
             // sizes were checked (`TurnContext::check_sizes`).
             unsafe {
-                if k + PREFETCH_PLAN < n {
-                    board.prefetch(k + PREFETCH_PLAN);
-                }
                 self.prefetch_planned(k, order, board, cx);
                 self.planned_turn::<GATHER>(order[k] as usize, board.get(k), cx, sep);
             }
