@@ -319,7 +319,7 @@ impl Fleet {
 
     /// Advance carrier `i` one unit along its heading if the patch ahead is not blocked.
     /// Inlined into each turn: a call here cost the paper sweep 4% of its time on a Zen 3
-    /// host, though inlining adds instructions (docs/benchmarks.md, fifteenth session).
+    /// host, though inlining adds instructions (docs/benchmarks-history.md, fifteenth session).
     #[inline(always)]
     fn advance_if_free(&mut self, i: usize, cx: &mut TurnContext<'_>) {
         let c = self.carriers[i];

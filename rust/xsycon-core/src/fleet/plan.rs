@@ -297,7 +297,7 @@ impl Board<'_> {
     /// Prefetch the plan of turn `k` (both lines it may span), in a chunk that is done: the
     /// helper wrote it on the other core, whose cache the lines then come from (at the
     /// turn itself that transfer was a sixth of the moving thread's stalls on an Intel
-    /// host, docs/benchmarks.md, seventeenth session).
+    /// host, docs/benchmarks-history.md, seventeenth session).
     #[inline(always)]
     fn prefetch(&self, k: usize) {
         prefetch_whole_at(self.plans.wrapping_add(k));
