@@ -153,9 +153,9 @@ fn simd_paths_are_bit_identical() {
         diffuse_moore8_with_sums_body
     );
     // Say which tiers were compared, so a host without them (where only the plain
-    // loops run) is visible as such; CI runs this test in release too, where the
-    // optimised code is what the benchmarks measure.
-    let profile = if cfg!(debug_assertions) { "debug" } else { "release" };
+    // loops run) is visible as such (CI prints it). The core's test build is optimised
+    // (opt-level 3, Cargo.toml), so these are the kernels the release build runs.
+    let profile = if cfg!(debug_assertions) { "test" } else { "release" };
     let names: Vec<&str> = tiers.iter().map(|t| t.0).collect();
     println!("fields: kernels {names:?} compared with the plain loops ({profile} build)");
     let t = Torus::new(33, 33);
