@@ -24,6 +24,16 @@ def sb3_log_dir(tmp_path_factory):
     yield
 
 
+def pytest_collection_modifyitems(items):
+    """The groups of `--dist loadgroup` (pytest-xdist, `addopts` in pyproject.toml): a test
+    file's tests run on one worker, so that its module-scoped fixtures (a trained model, a
+    view server) are made once; every test that starts a Ray cluster runs on one worker,
+    one cluster at a time, as in a serial run."""
+    for item in items:
+        group = "ray" if item.get_closest_marker("ray") else item.path.name
+        item.add_marker(pytest.mark.xdist_group(group))
+
+
 def env_config_files() -> list[Path]:
     """Every env/model config in configs/ (sweep, training and study files excluded)."""
     files = []

@@ -23,6 +23,13 @@ def test_the_page_has_its_examples(page):
 
 
 @pytest.mark.timeout(300)
-@pytest.mark.parametrize("page, index, code", EXAMPLES, ids=[f"{p}#{k}" for p, k, _ in EXAMPLES])
+@pytest.mark.parametrize(
+    "page, index, code",
+    [
+        # An example that starts Ray (on 127.0.0.1) runs with the other Ray tests (conftest.py).
+        pytest.param(p, k, code, id=f"{p}#{k}", marks=[pytest.mark.ray] if "import ray" in code else [])
+        for p, k, code in EXAMPLES
+    ],
+)
 def test_example_runs(page, index, code):
     exec(compile(code, f"{page} example {index}", "exec"), {"__name__": f"example_{index}"})
