@@ -184,6 +184,18 @@ def test_out_of_range_seeds_and_counts_are_named():
     env.reset(seed=2**64 - 1)  # the largest seed is a seed
 
 
+def test_a_frame_of_something_else_than_a_world_is_named():
+    from xsycon_env import render
+
+    env = xs.parallel_env()
+    env.reset(seed=1)
+    with pytest.raises(TypeError, match=r"frame: expected a World or Simulation, got .*ParallelEnv.*render\(\)"):
+        render.frame(env)
+    with pytest.raises(TypeError, match="got dict"):
+        render.frame({"phi_de": []})
+    assert render.frame(xs.Simulation(seed=1)).ndim == 3
+
+
 def test_a_batch_too_large_for_memory_is_a_memory_error_not_an_abort():
     with pytest.raises(MemoryError, match="1000000 worlds"):
         xs.VecEnv(num_worlds=10**6)

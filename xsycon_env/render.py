@@ -38,6 +38,9 @@ def frame(world: Any, cell_px: int | None = None) -> np.ndarray:
     (blue-grey), stations (green), placed beacons (magenta) and failed carriers (red).
     North is up. ``cell_px`` defaults to :data:`CELL_PX`, less for a large world so
     that the picture stays about 1,000 pixels wide (1 pixel per patch from 86 x 86 on)."""
+    if not all(hasattr(world, a) for a in ("phi_de", "blocked", "scenario")):
+        hint = "; for an environment, call its render()" if hasattr(world, "render") else ""
+        raise TypeError(f"frame: expected a World or Simulation, got {type(world).__name__}{hint}")
     # Array row 0 is min_pycor (south); image row 0 is the top (north): flip the rows,
     # as to_pixel below does for carriers and demands.
     phi = np.asarray(world.phi_de)[::-1]
