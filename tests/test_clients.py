@@ -23,6 +23,18 @@ def test_raw_env_is_bare_and_env_adds_the_standard_wrappers():
         e = xs.env(turns=turns)
         assert isinstance(e, wrappers.OrderEnforcingWrapper)
         assert isinstance(e.env, wrappers.AssertOutOfBoundsWrapper)
+        e.reset(seed=1)
+        agent = e.agent_selection
+        # Refused at its own step, with the agent and the space named (the simultaneous
+        # mode applies the actions only once all agents gave one).
+        with pytest.raises(ValueError, match=rf"{agent}.*action 7 is not an integer from 0 to 6"):
+            e.step(7)
+        with pytest.raises(TypeError, match=rf"{agent}.*got 1.5"):
+            e.step(1.5)
+        with pytest.raises(TypeError, match=rf"{agent}.*got None"):
+            e.step(None)  # None only for an agent that is done
+        e.step(np.int64(0))  # still usable: the refused actions changed nothing
+        assert e.agent_selection != agent
 
 
 def test_max_cycles_is_pettingzoos_name_for_max_ticks():

@@ -410,6 +410,23 @@ def env(
 ):
     """The AEC version of ``xsycon_v0`` with PettingZoo's standard wrappers
     (AssertOutOfBounds, then OrderEnforcing), as PettingZoo's ``env()`` constructors give
-    it; see :func:`raw_env` for ``turns`` and ``max_cycles``."""
+    it; see :func:`raw_env` for ``turns`` and ``max_cycles``. A bad action is refused at
+    its own step (:class:`CheckedActions`)."""
     aec = raw_env(config, render_mode=render_mode, turns=turns, max_cycles=max_cycles, **overrides)
-    return wrappers.OrderEnforcingWrapper(wrappers.AssertOutOfBoundsWrapper(aec))
+    return wrappers.OrderEnforcingWrapper(CheckedActions(aec))
+
+
+class CheckedActions(wrappers.AssertOutOfBoundsWrapper):
+    """PettingZoo's AssertOutOfBounds with the ParallelEnv's check of an action
+    (:func:`check_action`): a bad one is a TypeError or ValueError naming the agent and
+    the space, also under ``python -O``, where the original raises a bare
+    ``AssertionError`` (and checks nothing under ``-O``). In the simultaneous mode the
+    actions are only applied once every agent has given one, so without this check a bad
+    action would surface at the last agent's step."""
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        done = self.terminations.get(agent, False) or self.truncations.get(agent, False)
+        if not (action is None and done):
+            action = check_action(agent, action)
+        wrappers.BaseWrapper.step(self, action)
