@@ -40,9 +40,21 @@ def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
             cfg = tomllib.load(f)
         except tomllib.TOMLDecodeError as e:
             raise ValueError(f"{path}: not valid TOML: {e}") from None
+    expected = ", ".join(f"[{t}]" for t in sorted(tables))
+    # A table is a dict; an array of tables ([[arm]]) a list of them.
+    keys = sorted(
+        k
+        for k, v in cfg.items()
+        if not isinstance(v, dict) and not (isinstance(v, list) and v and all(isinstance(t, dict) for t in v))
+    )
+    if keys:
+        # Top-level keys: most likely a model config (configs/paper.toml) given here.
+        shown = ", ".join(keys[:5]) + (f" and {len(keys) - 5} more" if len(keys) > 5 else "")
+        where = " (model keys go under [env])" if "env" in tables else ""
+        raise ValueError(f"{path}: keys outside a table ({shown}); expected only the tables {expected}{where}")
     unknown = set(cfg) - tables
     if unknown:
-        raise ValueError(f"{path}: unknown tables {sorted(unknown)}; expected {', '.join(sorted(tables))}")
+        raise ValueError(f"{path}: unknown tables {sorted(unknown)}; expected {expected}")
     return cfg
 
 

@@ -76,6 +76,9 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["report", "header_only.csv"], ["no runs"]),
         (["figures", "header_only.csv", "--out", "figs"], ["no runs"]),
         (["bench", "nope"], ["unknown benchmark"]),
+        # A model config given where a training or study config belongs.
+        (["train", str(xs.config_path("paper.toml"))], ["keys outside a table", "alpha", "under [env]"]),
+        (["study", str(xs.config_path("paper.toml"))], ["keys outside a table", "[arm], [study]"]),
     ],
 )
 def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
