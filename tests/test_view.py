@@ -180,6 +180,37 @@ def test_saving_the_frame_and_the_metrics(browser):
     assert lines[0] == "tick,miss_rate,mean_latency,service_throughput,coverage_entropy" and len(lines) >= 2
 
 
+@pytest.mark.parametrize(
+    "bad, words",
+    [
+        ("not json", 'expected a JSON object with a "cmd"'),
+        ("[1, 2]", 'expected a JSON object with a "cmd"'),
+        ('{"cmd": "fly"}', "unknown command 'fly'"),
+        ('{"cmd": "setup", "params": "x"}', "params: expected an object"),
+        ('{"cmd": "setup", "params": {"kappa": "nan"}}', "params.kappa: expected a number, got 'nan'"),
+        ('{"cmd": "setup", "params": {"kappa": -5}}', "kappa"),
+        ('{"cmd": "setup", "params": {"num_carriers": 2.5}}', "params.num_carriers: expected a whole number"),
+        ('{"cmd": "beacon", "x": 1e30, "y": 0}', "beacon: x: expected a whole number"),
+        ('{"cmd": "beacon", "x": 100, "y": 0}', "outside the map"),
+        ('{"cmd": "speed", "ticks_per_frame": "fast"}', "speed: ticks_per_frame: expected a number"),
+    ],
+)
+def test_a_bad_message_is_answered_and_the_session_goes_on(server, bad, words):
+    import json
+
+    from websockets.sync.client import connect
+
+    port, _ = server
+    with connect(f"ws://127.0.0.1:{port}/ws", open_timeout=30) as ws:
+        assert json.loads(ws.recv(timeout=30))["type"] == "hello"
+        assert isinstance(ws.recv(timeout=30), bytes)  # the first frame
+        ws.send(bad)
+        reply = json.loads(ws.recv(timeout=30))
+        assert reply["type"] == "error" and words in reply["message"], reply
+        ws.send('{"cmd": "step"}')
+        assert isinstance(ws.recv(timeout=30), bytes)  # still served
+
+
 def test_a_port_in_use_is_refused_with_a_clear_message(server):
     port, _ = server
     r = subprocess.run(

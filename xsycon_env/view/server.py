@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import os
 import socket
 import struct
@@ -58,6 +59,31 @@ MAX_FPS = 60
 STATIC = Path(__file__).resolve().parent / "static"
 
 
+def page_number(where: str, v: Any, whole: bool = False) -> Any:
+    """A number in a message from the page: finite, and a whole number that fits an i32
+    if ``whole``; otherwise a TypeError or ValueError naming ``where`` for the page."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise TypeError(f"{where}: expected a number, got {v!r}")
+    if not math.isfinite(v):
+        raise ValueError(f"{where}: expected a finite number, got {v!r}")
+    if whole:
+        if v != int(v) or not -(2**31) <= v < 2**31:
+            raise ValueError(f"{where}: expected a whole number, got {v!r}")
+        return int(v)
+    return float(v)
+
+
+def page_message(text: str) -> dict[str, Any]:
+    """A message from the page: a JSON object with a ``cmd``, or a ValueError."""
+    try:
+        msg = json.loads(text)
+    except json.JSONDecodeError:
+        msg = None
+    if not isinstance(msg, dict) or not isinstance(msg.get("cmd"), str):
+        raise ValueError(f'message: expected a JSON object with a "cmd", got {text[:80]!r}')
+    return msg
+
+
 class Session:
     """One world under one policy, set up from the page's parameters.
 
@@ -86,12 +112,14 @@ class Session:
             if policy not in self.policies:
                 raise ValueError(f"policy {policy!r}: expected one of {', '.join(self.policies)}")
             self.policy_name = policy
+        if params is not None and not isinstance(params, dict):
+            raise TypeError(f"params: expected an object of slider values, got {params!r}")
         if params:
             for k, v in params.items():
                 if k == "beaconing":
                     self.beaconing = bool(v)
                 elif k in SLIDERS:
-                    self.params[k] = int(v) if k == "num_carriers" else float(v)
+                    self.params[k] = page_number(f"params.{k}", v, whole=k == "num_carriers")
                 else:
                     raise ValueError(f"unknown parameter {k!r}; expected one of {', '.join([*SLIDERS, 'beaconing'])}")
         over = dict(self.params)
@@ -246,9 +274,11 @@ def create_app(base: _core.Config, policies: dict[str, PolicyFactory], seed: int
                 else:
                     running = False
                     text = await ws.receive_text()
-                msg = json.loads(text)
-                cmd = msg.get("cmd")
+                # Whatever the page sends, a bad message is answered with an error for
+                # the page and the session goes on.
                 try:
+                    msg = page_message(text)
+                    cmd = msg["cmd"]
                     if cmd == "setup":
                         await asyncio.to_thread(session.setup, msg.get("params"), msg.get("policy"))
                         running = False
@@ -259,14 +289,16 @@ def create_app(base: _core.Config, policies: dict[str, PolicyFactory], seed: int
                         await asyncio.to_thread(session.advance, 1)
                         await ws.send_bytes(session.frame())
                     elif cmd == "speed":
-                        ticks_per_frame = max(1, min(MAX_TICKS_PER_FRAME, int(msg["ticks_per_frame"])))
+                        n = page_number("speed: ticks_per_frame", msg.get("ticks_per_frame"), whole=True)
+                        ticks_per_frame = max(1, min(MAX_TICKS_PER_FRAME, n))
                     elif cmd == "beacon":
-                        session.toggle_beacon(int(msg["x"]), int(msg["y"]), float(msg.get("strength", 3.0)))
+                        x, y = (page_number(f"beacon: {k}", msg.get(k), whole=True) for k in ("x", "y"))
+                        session.toggle_beacon(x, y, page_number("beacon: strength", msg.get("strength", 3.0)))
                         if not running:
                             await ws.send_bytes(session.frame())
                     else:
                         raise ValueError(f"unknown command {cmd!r}")
-                except (ValueError, KeyError, TypeError) as e:
+                except (ValueError, KeyError, TypeError, OverflowError) as e:
                     await ws.send_text(json.dumps({"type": "error", "message": str(e)}))
         except WebSocketDisconnect:
             return
