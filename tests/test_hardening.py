@@ -187,6 +187,12 @@ def test_out_of_range_seeds_and_counts_are_named():
     env.reset(seed=2**64 - 1)  # the largest seed is a seed
 
 
+def test_a_config_path_of_another_type_is_named():
+    with pytest.raises(TypeError, match=r"load_config: path: expected the path of a TOML file .*got 123"):
+        xs.load_config(123)
+    assert xs.load_config(xs.config_path("paper.toml")).kappa == xs.load_config().kappa
+
+
 def test_a_frame_of_something_else_than_a_world_is_named():
     from xsycon_env import render
 

@@ -116,6 +116,8 @@ def load_config(path: str | os.PathLike[str] | None = None, **overrides: Any) ->
     Raises :class:`ConfigError` (a ``ValueError``) naming the key, the value and what is
     allowed when a key is unknown, has the wrong type or is out of range.
     """
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"load_config: path: expected the path of a TOML file (str or PathLike), got {path!r}")
     return Config.load(Path(path) if path is not None else None, overrides or None)
 
 
