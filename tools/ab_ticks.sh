@@ -29,22 +29,36 @@ done
 [[ $pairs =~ ^[1-9][0-9]*$ ]] || { echo "$0: PAIRS: expected a whole number >= 1, got '$pairs'" >&2; exit 2; }
 
 out=$(mktemp -d)
-trap 'kill 0 2>/dev/null; rm -rf "$out"' INT TERM
+# Every run is a background job that the script waits for, so Ctrl-C (or a TERM) stops
+# the runs in flight at once, and only this script's own jobs.
+trap 'kill $(jobs -p) 2>/dev/null; echo "$0: interrupted after $((k - 1)) pairs" >&2; exit 130' INT TERM
 trap 'rm -rf "$out"' EXIT
-ticks() { grep -oE '[0-9.]+ ticks/s' "$1" | tail -1 | cut -d' ' -f1; }
+# run NAME BINARY [CORE]: one run of the driver, its output in $out/NAME.
+run() {
+    if [ -n "${3:-}" ]; then taskset -c "$3" "$2" "${args[@]}" >"$out/$1" 2>&1 &
+    else "$2" "${args[@]}" >"$out/$1" 2>&1 & fi
+}
+ticks() {
+    local t
+    t=$(grep -oE '[0-9.]+ ticks/s' "$out/$1" | tail -1 | cut -d' ' -f1)
+    [ -n "$t" ] || { echo "$0: $2 printed no 'N ticks/s': $(tail -1 "$out/$1")" >&2; exit 1; }
+    echo "$t"
+}
 
+args=("$@")
 ratios=()
 for ((k = 1; k <= pairs; k++)); do
     if ((alternate)); then
-        if ((k % 2)); then "$a" "$@" >"$out/a"; "$b" "$@" >"$out/b"
-        else "$b" "$@" >"$out/b"; "$a" "$@" >"$out/a"; fi
+        # ABBA: A first in odd pairs, B first in even ones.
+        if ((k % 2)); then first=a second=b; else first=b second=a; fi
+        run "$first" "${!first}"; wait
+        run "$second" "${!second}"; wait
     else
-        if ((k % 2)); then ca=0 cb=1; else ca=1 cb=0; fi
-        taskset -c "$ca" "$a" "$@" >"$out/a" &
-        taskset -c "$cb" "$b" "$@" >"$out/b"
-        wait
+        # Side by side, the cores swapped from pair to pair.
+        run a "$a" $(((k + 1) % 2)); run b "$b" $((k % 2)); wait
     fi
-    ta=$(ticks "$out/a") tb=$(ticks "$out/b")
+    ta=$(ticks a "$a")
+    tb=$(ticks b "$b")
     r=$(awk -v a="$ta" -v b="$tb" 'BEGIN { printf "%.3f", b / a }')
     ratios+=("$r")
     echo "pair $k: A $ta, B $tb ticks/s, B / A $r"

@@ -59,7 +59,7 @@ MAX_FPS = 60
 STATIC = Path(__file__).resolve().parent / "static"
 
 
-def page_number(where: str, v: Any, whole: bool = False) -> Any:
+def page_number(where: str, v: Any, whole: bool = False) -> int | float:
     """A number in a message from the page: finite, and a whole number that fits an i32
     if ``whole``; otherwise a TypeError or ValueError naming ``where`` for the page."""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -298,7 +298,7 @@ def create_app(base: _core.Config, policies: dict[str, PolicyFactory], seed: int
                             await ws.send_bytes(session.frame())
                     else:
                         raise ValueError(f"unknown command {cmd!r}")
-                except (ValueError, KeyError, TypeError, OverflowError) as e:
+                except (ValueError, KeyError, TypeError) as e:
                     await ws.send_text(json.dumps({"type": "error", "message": str(e)}))
         except WebSocketDisconnect:
             return
