@@ -188,6 +188,14 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.logger import configure
 
+    try:
+        import tensorboard  # noqa: F401  (the logger below writes TensorBoard logs)
+    except ImportError:
+        # Said before anything is built; SB3 would only assert when the logger is made.
+        raise ImportError(
+            "training writes TensorBoard logs: pip install 'xsycon[rl]' (tensorboard is missing)"
+        ) from None
+
     from baselines.saving import checkpoint_callback, save_model
     from xsycon_env.sb3 import XSyconVecEnv
     from xsycon_env.settings import SettingsDistribution

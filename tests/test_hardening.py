@@ -187,6 +187,15 @@ def test_out_of_range_seeds_and_counts_are_named():
     env.reset(seed=2**64 - 1)  # the largest seed is a seed
 
 
+def test_training_without_tensorboard_says_which_extra_to_install(monkeypatch, tmp_path):
+    from baselines.train import train
+
+    monkeypatch.setitem(sys.modules, "tensorboard", None)  # import tensorboard fails
+    with pytest.raises(ImportError, match=r"pip install 'xsycon\[rl\]' \(tensorboard is missing\)"):
+        train(xs.config_path("train/ppo_baseline.toml"), out_dir=tmp_path / "run", total_timesteps=64)
+    assert not (tmp_path / "run").exists()  # refused before anything was written
+
+
 def test_a_config_path_of_another_type_is_named():
     with pytest.raises(TypeError, match=r"load_config: path: expected the path of a TOML file .*got 123"):
         xs.load_config(123)
