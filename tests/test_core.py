@@ -254,6 +254,26 @@ def test_resume_refuses_a_file_of_another_sweep(tmp_path):
         xs.run_sweep(spec, out, resume=True)
 
 
+def test_a_second_sweep_is_refused_while_the_first_writes(tmp_path):
+    # The first holds its file the way a Ray sweep or another terminal does: open.
+    spec = _sweep_file(tmp_path, seeds=1)
+    out = tmp_path / "runs.csv"
+    first = xs._core.SweepRun(spec, out)
+    for flags in ([], ["--resume"], ["--force"]):
+        r = run_cli("sweep", str(spec), "--out", str(out), *flags)
+        assert r.returncode == 2, r.stderr
+        assert "another sweep is writing it now (runs.csv.lock is locked)" in r.stderr
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    with pytest.raises(xs.TableError, match="another sweep"):
+        xs.run_sweep(spec, out, resume=True)
+    first.finish(True)
+    assert not (tmp_path / "runs.csv.lock").exists()
+    # A killed sweep leaves its lock file behind, unlocked: that stops nobody.
+    (tmp_path / "runs.csv.lock").write_text("")
+    assert xs.run_sweep(spec, out, resume=True)["written"] == 8
+    assert not (tmp_path / "runs.csv.lock").exists()
+
+
 def test_sweep_file_errors_name_the_setting(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text("[sweep]\nseeds = 1\n[sweep.grid]\np_new_de = [0.1, 2.0]\n")

@@ -1,6 +1,6 @@
-//! A sweep's plan of runs and its output file: the fingerprint beside the CSV, refusal
-//! of an existing file, resume, torn rows, append-only rows and the final sort into grid
-//! order (the same rules for every executor).
+//! A sweep's plan of runs and its output file: the fingerprint beside the CSV, one sweep
+//! at a time on a file, refusal of an existing file, resume, torn rows, append-only rows
+//! and the final sort into grid order (the same rules for every executor).
 
 use super::{describe, row_cells, Setting, SweepOptions, SweepReport, SweepSpec, COUNT_COLUMNS, PARAM_COLUMNS};
 use crate::error::{Error, Result};
@@ -12,9 +12,89 @@ use std::sync::Arc;
 
 /// The file beside a sweep's CSV that says which sweep made it: `runs.csv.sweep.toml`.
 pub fn fingerprint_path(out: &Path) -> PathBuf {
+    beside(out, ".sweep.toml")
+}
+
+/// The file beside a sweep's CSV that the sweep writing it holds locked: `runs.csv.lock`.
+fn lock_path(out: &Path) -> PathBuf {
+    beside(out, ".lock")
+}
+
+fn beside(out: &Path, suffix: &str) -> PathBuf {
     let mut name = out.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".sweep.toml");
+    name.push(suffix);
     out.with_file_name(name)
+}
+
+/// A sweep's hold on its output file. Two sweeps writing one CSV at once (the same command
+/// in two terminals, or a resume while the first still runs) would interleave their rows
+/// or truncate each other's, so the second is refused while the first holds this. The
+/// lock is the operating system's (`flock`), released however its holder ends, so a
+/// killed sweep leaves nothing to clean up; the file is removed when the holder is done.
+/// On a file system without locks the sweep runs without one.
+#[derive(Debug)]
+struct OutputLock {
+    path: PathBuf,
+    _file: std::fs::File,
+}
+
+impl OutputLock {
+    fn acquire(out: &Path) -> Result<Option<OutputLock>> {
+        let path = lock_path(out);
+        loop {
+            let file = std::fs::OpenOptions::new()
+                .create(true)
+                .truncate(false)
+                .write(true)
+                .open(&path)
+                .map_err(|e| Error::io(&path, e))?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    return Err(Error::Table {
+                        path: out.display().to_string(),
+                        message: format!(
+                            "another sweep is writing it now ({} is locked); wait for that one to end, or write to another --out",
+                            lock_path_name(&path)
+                        ),
+                    })
+                }
+                Err(std::fs::TryLockError::Error(_)) => return Ok(None),
+            }
+            // A holder that ended removes the file before it lets go; if it did so between
+            // this open and this lock, the lock is on a removed file, which another sweep
+            // could create again and lock too: open the path again.
+            if still_at(&file, &path) {
+                return Ok(Some(OutputLock { path, _file: file }));
+            }
+        }
+    }
+}
+
+impl Drop for OutputLock {
+    fn drop(&mut self) {
+        // Removed while still locked (the file closes after this), see `acquire`.
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+fn lock_path_name(path: &Path) -> String {
+    path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned())
+}
+
+/// Whether `path` still names the open `file`.
+#[cfg(unix)]
+fn still_at(file: &std::fs::File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (file.metadata(), std::fs::metadata(path)) {
+        (Ok(a), Ok(b)) => (a.dev(), a.ino()) == (b.dev(), b.ino()),
+        _ => false,
+    }
+}
+
+#[cfg(not(unix))]
+fn still_at(_file: &std::fs::File, path: &Path) -> bool {
+    path.exists()
 }
 
 /// The runs of a sweep: settings (configs) x seeds, run `i` being setting `i / seeds`
@@ -87,6 +167,8 @@ pub struct SweepFile {
     todo: Vec<usize>,
     recorded: Vec<bool>,
     report: SweepReport,
+    /// Held until the file is finished or dropped.
+    lock: Option<OutputLock>,
 }
 
 impl SweepFile {
@@ -98,6 +180,10 @@ impl SweepFile {
         let table_err = |m: String| Error::Table { path: out.display().to_string(), message: m };
         let mut done = vec![false; total];
         let mut report = SweepReport { total, ..Default::default() };
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        }
+        let lock = OutputLock::acquire(out)?;
         // A file "holds rows" past its header line; a header alone (a sweep stopped before
         // its first run finished) is nothing to keep.
         let existing = holds_rows(out);
@@ -137,9 +223,6 @@ impl SweepFile {
                 report.skipped += 1;
             }
         }
-        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        }
         if !append {
             write_atomically(&meta_path, plan.description.as_bytes())?;
         }
@@ -154,7 +237,7 @@ impl SweepFile {
             writer.flush().map_err(|e| Error::io(out, e))?;
         }
         let todo: Vec<usize> = (0..total).filter(|&i| !done[i]).collect();
-        Ok(SweepFile { plan, out: out.clone(), writer, todo, recorded: done, report })
+        Ok(SweepFile { plan, out: out.clone(), writer, todo, recorded: done, report, lock })
     }
 
     /// The runs still to do, in grid order.
@@ -196,12 +279,13 @@ impl SweepFile {
 
     /// Close the file; when every run is in, rewrite it in grid order.
     pub fn finish(self, interrupted: bool) -> Result<SweepReport> {
-        let SweepFile { plan, out, writer, mut report, recorded, .. } = self;
+        let SweepFile { plan, out, writer, mut report, recorded, lock, .. } = self;
         drop(writer);
         report.interrupted = interrupted;
         if !interrupted && report.failures.is_empty() && recorded.iter().all(|&r| r) {
             sort_rows_into_grid_order(&out, &plan.columns, &plan.index)?;
         }
+        drop(lock);
         Ok(report)
     }
 }

@@ -102,3 +102,28 @@ fn seeds_and_grids_are_checked_before_anything_is_allocated() {
     let e = seed_range(u64::MAX, 2).unwrap_err().to_string();
     assert!(e.contains("largest seed"), "{e}");
 }
+
+#[test]
+fn a_second_sweep_on_a_file_being_written_is_refused() {
+    let (_dir, spec, out) = sweep_dir("");
+    let plan = Arc::new(SweepPlan::new(&SweepSpec::load(&spec).unwrap()).unwrap());
+    let opts = |resume, force| SweepOptions { out: out.clone(), jobs: 1, resume, force };
+    let first = SweepFile::open(plan.clone(), &opts(false, false)).unwrap();
+    let lock = out.with_file_name("runs.csv.lock");
+    assert!(lock.exists(), "the first sweep holds {}", lock.display());
+    // Whatever the second asks for, even --force, it must not touch the first's file.
+    for (resume, force) in [(false, false), (true, false), (false, true)] {
+        let Err(e) = SweepFile::open(plan.clone(), &opts(resume, force)) else {
+            panic!("a second sweep opened the file (resume {resume}, force {force})");
+        };
+        let e = e.to_string();
+        assert!(e.contains("another sweep is writing it") && e.contains("runs.csv.lock"), "{e}");
+    }
+    let report = first.finish(true).unwrap();
+    assert!(report.interrupted);
+    assert!(!lock.exists(), "the lock file is removed once its sweep ends");
+    // Once the first has ended, the same sweep resumes its (headers-only) file.
+    let r = run(&spec, &out, true, false).unwrap();
+    assert_eq!(r.written, 6);
+    assert!(!lock.exists());
+}
