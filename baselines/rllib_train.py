@@ -87,18 +87,30 @@ def train_rllib(
     total_timesteps: int | None = None,
     seed: int | None = None,
     address: str | None = None,
+    force: bool = False,
 ) -> Path:
     """Train as the config says; returns the checkpoint folder. ``total_timesteps`` counts
     agent-steps (one carrier's step), as for the SB3 trainer; ``address`` (``local``,
-    ``auto`` or HOST:PORT) overrides the config's ``[rllib] address``."""
+    ``auto`` or HOST:PORT) overrides the config's ``[rllib] address``. A folder that holds
+    a finished run (``checkpoint``) is refused unless ``force``, and so is one another
+    training run is writing into."""
+    from baselines.train import output_folder, run_folder
+
     try:
-        from ray.rllib.algorithms.ppo import PPOConfig
-        from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
-        from ray.rllib.core.rl_module.rl_module import RLModuleSpec
-        from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
-        from ray.tune.registry import register_env
+        import ray.rllib  # noqa: F401  (missing: said before anything is written)
     except ImportError as e:
         raise ImportError("an [rllib] training config needs RLlib: pip install 'xsycon[rllib]'") from e
+    cfg = load_rllib_config(config_path)
+    with run_folder(output_folder(cfg, out_dir, "runs/rllib"), "checkpoint", force) as out:
+        return _train_rllib(cfg, out, total_timesteps, seed, address)
+
+
+def _train_rllib(cfg: dict[str, Any], out: Path, total_timesteps, seed, address) -> Path:
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+    from ray.tune.registry import register_env
     from tqdm.auto import tqdm
 
     from baselines.saving import interrupts_deferred
@@ -107,9 +119,8 @@ def train_rllib(
     from xsycon_env.ray_sweep import connect
     from xsycon_env.xsycon_v0 import parallel_env
 
-    cfg = load_rllib_config(config_path)
     rl = dict(cfg.get("rllib", {}))
-    out, seed, total, env_cfg = prepare_run(cfg, out_dir, total_timesteps, seed, "runs/rllib")
+    seed, total, env_cfg = prepare_run(cfg, out, total_timesteps, seed)
     carriers = env_cfg.num_carriers
     toml_text = env_cfg.to_toml()
 

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 import tomllib
 
+from baselines.run_folder import held
 from baselines.train import read_tables
 
 STUDY_KEYS = {"budget", "seeds", "eval_every", "eval_episodes", "eval_seed", "out_dir"}
@@ -162,15 +163,19 @@ def _evaluate(config: Any, policy: str, study: dict[str, Any]) -> dict[str, floa
 def run_study(path: str | Path, progress: bool = True) -> Path:
     """Train every arm at every seed (skipping finished runs), evaluate every checkpoint
     (skipping evaluated ones), and write ``curves.csv``, ``references.csv``,
-    ``study.md`` and ``learning_curves.png`` into the study's folder; returns the folder."""
+    ``study.md`` and ``learning_curves.png`` into the study's folder; returns the folder.
+    A study another process is running in the same folder is refused."""
+    study = load_study(path)
+    with held(study["out_dir"], "study", lock_name="study.lock") as out:
+        return _run_study(study, out, progress)
+
+
+def _run_study(study: dict[str, Any], out: Path, progress: bool) -> Path:
     from tqdm.auto import tqdm
 
     from baselines.train import train
     from xsycon_env import Config
 
-    study = load_study(path)
-    out = study["out_dir"]
-    out.mkdir(parents=True, exist_ok=True)
     runs = [(arm, seed) for arm in study["arms"] for seed in study["seeds"]]
     trained = set()
     for i, (arm, seed) in enumerate(runs):
@@ -194,6 +199,8 @@ def run_study(path: str | Path, progress: bool = True) -> Path:
                 seed=seed,
                 overrides=arm_overrides(study, arm),
                 progress=progress,
+                # Unfinished by the study's own mark (study_run.json), whatever is in it.
+                force=True,
             )
         except KeyboardInterrupt as e:
             raise KeyboardInterrupt(

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import tomllib
+
+from baselines.run_folder import held, refuse_finished
 
 PPO_KEYS = {
     "learning_rate",
@@ -111,18 +115,30 @@ def load_training_config(path: str | Path, overrides: dict[str, Any] | None = No
     return cfg
 
 
-def prepare_run(cfg: dict[str, Any], out_dir, total_timesteps, seed, default_out: str):
-    """The output folder (made), seed, budget and env Config of a training run, with the
-    exact env config and the training file saved in the folder."""
+def output_folder(cfg: dict[str, Any], out_dir, default_out: str) -> Path:
+    """A training run's output folder: ``out_dir``, else the config's ``[train] out_dir``."""
+    return Path(out_dir or cfg.get("train", {}).get("out_dir", default_out))
+
+
+@contextlib.contextmanager
+def run_folder(out: Path, finished: str, force: bool) -> Iterator[Path]:
+    """Hold ``out`` for a training run (baselines/run_folder.py): refused while another
+    run writes into it, and if it holds a finished run (``finished``) unless ``force``."""
+    with held(out, "training run"):
+        refuse_finished(out, finished, force)
+        yield out
+
+
+def prepare_run(cfg: dict[str, Any], out: Path, total_timesteps, seed):
+    """The seed, budget and env Config of a training run, with the exact env config and
+    the training file saved in its folder ``out``."""
     tr = cfg.get("train", {})
-    out = Path(out_dir or tr.get("out_dir", default_out))
-    out.mkdir(parents=True, exist_ok=True)
     seed = int(seed if seed is not None else tr.get("seed", 0))
     total = int(total_timesteps or tr.get("total_timesteps", 1_000_000))
     env_cfg = env_config(cfg)
     (out / "env.toml").write_text(env_cfg.to_toml())
     shutil.copyfile(cfg["_path"], out / "train.toml")
-    return out, seed, total, env_cfg
+    return seed, total, env_cfg
 
 
 def env_config(cfg: dict[str, Any]):
@@ -179,30 +195,40 @@ def train(
     seed: int | None = None,
     overrides: dict[str, Any] | None = None,
     progress: bool = True,
+    force: bool = False,
 ) -> Path:
     """Train PPO as the config says; returns the saved model's path. Writes into the
     output folder: ``model.zip``, ``env.toml`` (the exact env config), ``train.toml`` (the
     training config; with ``overrides``, laid over it, also ``overrides.json``),
-    ``progress.csv`` and TensorBoard logs, and checkpoints."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.logger import configure
+    ``progress.csv`` and TensorBoard logs, and checkpoints. A folder that holds a
+    finished run (``model.zip``) is refused unless ``force``, and so is one another
+    training run is writing into."""
+    import stable_baselines3  # noqa: F401  (missing: said before anything is written)
 
     try:
-        import tensorboard  # noqa: F401  (the logger below writes TensorBoard logs)
+        import tensorboard  # noqa: F401  (the logger writes TensorBoard logs)
     except ImportError:
         # Said before anything is built; SB3 would only assert when the logger is made.
         raise ImportError(
             "training writes TensorBoard logs: pip install 'xsycon[rl]' (tensorboard is missing)"
         ) from None
 
+    cfg = load_training_config(config_path, overrides)
+    with run_folder(output_folder(cfg, out_dir, "runs/train"), "model.zip", force) as out:
+        return _train(cfg, out, total_timesteps, seed, overrides, progress)
+
+
+def _train(cfg: dict[str, Any], out: Path, total_timesteps, seed, overrides, progress: bool) -> Path:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.logger import configure
+
     from baselines.saving import checkpoint_callback, save_model
     from xsycon_env.sb3 import XSyconVecEnv
     from xsycon_env.settings import SettingsDistribution
 
-    cfg = load_training_config(config_path, overrides)
     vec, ppo, tr = cfg.get("vec", {}), dict(cfg.get("ppo", {})), cfg.get("train", {})
-    out, seed, total, env_cfg = prepare_run(cfg, out_dir, total_timesteps, seed, "runs/train")
+    seed, total, env_cfg = prepare_run(cfg, out, total_timesteps, seed)
     if overrides:
         import json
 

@@ -206,6 +206,46 @@ def test_study_trains_every_arm_and_seed_once_and_resumes(tmp_path):
     assert r.returncode == 2 and "made by another version of arm 'PPO'" in r.stderr, r.stderr
 
 
+def test_a_finished_run_is_kept_and_a_folder_has_one_writer_at_a_time(tmp_path):
+    from filelock import FileLock
+
+    from baselines.rllib_train import train_rllib
+    from baselines.study import run_study
+    from baselines.train import train
+
+    study = _study(tmp_path, '[[arm]]\nname = "PPO"\nconfig = "base.toml"\n')
+    base, run = tmp_path / "base.toml", tmp_path / "run"
+    train(base, out_dir=run, total_timesteps=200, progress=False)
+    model = (run / "model.zip").read_bytes()
+    assert not (run / "run.lock").exists(), "a run that ended leaves no lock file"
+    r = cli("train", str(base), "--out", str(run), "--timesteps", "200", check=False)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert f"{run}: holds a finished training run (model.zip); pass --force" in r.stderr
+    assert (run / "model.zip").read_bytes() == model, "the finished run's model is untouched"
+    # A run writing into the folder holds its lock: another is refused, even with --force,
+    # before it writes anything; so is a second study on a study's folder.
+    with FileLock(str(run / "run.lock")):
+        stamp = (run / "env.toml").stat().st_mtime_ns
+        with pytest.raises(ValueError, match="another training run is writing into it now"):
+            train(base, out_dir=run, total_timesteps=200, progress=False, force=True)
+        assert (run / "env.toml").stat().st_mtime_ns == stamp
+    (tmp_path / "out").mkdir()
+    with FileLock(str(tmp_path / "out" / "study.lock")):
+        with pytest.raises(ValueError, match=r"another study is writing into it now \(study.lock is locked\)"):
+            run_study(study, progress=False)
+    assert not (tmp_path / "out" / "ppo").exists()
+    # RLlib's finished run is its checkpoint folder: refused before Ray is started.
+    rllib_cfg = tmp_path / "rllib.toml"
+    rllib_cfg.write_text(f'[env]\nbase = "{xs.config_path("paper.toml")}"\n[rllib]\n')
+    (tmp_path / "rl" / "checkpoint").mkdir(parents=True)
+    with pytest.raises(ValueError, match=r"holds a finished training run \(checkpoint\)"):
+        train_rllib(rllib_cfg, out_dir=tmp_path / "rl")
+    # --force trains over the finished run (the same seed: the same model, written again).
+    stamp = (run / "model.zip").stat().st_mtime_ns
+    train(base, out_dir=run, total_timesteps=200, progress=False, force=True)
+    assert (run / "model.zip").stat().st_mtime_ns != stamp
+
+
 @pytest.mark.parametrize(
     "arms, message",
     [

@@ -293,7 +293,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     if rllib:  # RLlib's multi-agent PPO (on a local Ray or a cluster)
         from baselines.rllib_train import train_rllib
 
-        out = train_rllib(path, out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed, address=args.ray)
+        out = train_rllib(
+            path, out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed, address=args.ray, force=args.force
+        )
     else:  # Stable-Baselines3 over the Rust VecEnv
         from baselines.train import train
 
@@ -301,7 +303,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             raise ValueError(
                 f"--ray: {path} trains with Stable-Baselines3 on this machine; --ray is for [rllib] configs"
             )
-        out = train(path, out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed)
+        out = train(path, out_dir=args.out, total_timesteps=args.timesteps, seed=args.seed, force=args.force)
     print(f"model: {out}")
     return 0
 
@@ -499,6 +501,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", help="output folder (default: the config's)")
     sp.add_argument("--timesteps", type=whole(1), help="override the budget (agent-steps)")
     sp.add_argument("--seed", type=seed, help="training seed (default: the config's)")
+    sp.add_argument("--force", action="store_true", help="train over a finished run in the output folder")
     sp.add_argument(
         "--ray", metavar="ADDRESS", help="RLlib configs: local (default), auto or HOST:PORT of a Ray cluster"
     )

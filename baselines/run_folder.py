@@ -1,0 +1,55 @@
+"""A training run's output folder, and a study's: one writer at a time, and a finished
+run kept unless asked to train over it.
+
+Two trainings into one folder at once (the same command in two terminals) would
+interleave their ``progress.csv`` rows and overwrite each other's checkpoints and
+model, so the second is refused while the first holds the folder's lock
+(``filelock``: the operating system's lock, gone with its holder however that ends, so
+the lock file a killed run leaves blocks nobody; a run that ends removes it). And
+training again into a folder that holds a finished run would replace its model without
+a word, as an existing sweep CSV is refused without ``--resume`` or ``--force``: it is
+refused unless ``force``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+
+LOCK_NAME = "run.lock"
+
+
+@contextlib.contextmanager
+def held(folder: Path, what: str, lock_name: str = LOCK_NAME) -> Iterator[Path]:
+    """Make ``folder`` and hold its lock for the block; ``what`` names the writer in the
+    message if another holds it (a ValueError, before anything is written)."""
+    from filelock import FileLock, Timeout
+
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(str(folder / lock_name), timeout=0)
+    try:
+        lock.acquire()
+    except Timeout:
+        raise ValueError(
+            f"{folder}: another {what} is writing into it now ({lock_name} is locked); "
+            "wait for it to end, or choose another output folder"
+        ) from None
+    try:
+        yield folder
+    finally:
+        # Removed while still held, so it never removes a lock another has just taken
+        # (one that opened this file and locks it after finds it removed, and opens anew).
+        with contextlib.suppress(OSError):
+            (folder / lock_name).unlink()
+        lock.release()
+
+
+def refuse_finished(folder: Path, finished: str, force: bool) -> None:
+    """Refuse ``folder`` if it holds ``finished`` (a finished run's model or checkpoint),
+    unless ``force``."""
+    if not force and (folder / finished).exists():
+        raise ValueError(
+            f"{folder}: holds a finished training run ({finished}); pass --force to train over it, "
+            "or --out another folder"
+        )
