@@ -94,14 +94,15 @@ def train_rllib(
     ``auto`` or HOST:PORT) overrides the config's ``[rllib] address``. A folder that holds
     a finished run (``checkpoint``) is refused unless ``force``, and so is one another
     training run is writing into."""
-    from baselines.train import output_folder, run_folder
+    from baselines.run_folder import training_folder
+    from baselines.train import output_folder
 
     try:
         import ray.rllib  # noqa: F401  (missing: said before anything is written)
     except ImportError as e:
         raise ImportError("an [rllib] training config needs RLlib: pip install 'xsycon[rllib]'") from e
     cfg = load_rllib_config(config_path)
-    with run_folder(output_folder(cfg, out_dir, "runs/rllib"), "checkpoint", force) as out:
+    with training_folder(output_folder(cfg, out_dir, "runs/rllib"), "checkpoint", force) as out:
         return _train_rllib(cfg, out, total_timesteps, seed, address)
 
 

@@ -45,11 +45,14 @@ def held(folder: Path, what: str, lock_name: str = LOCK_NAME) -> Iterator[Path]:
         lock.release()
 
 
-def refuse_finished(folder: Path, finished: str, force: bool) -> None:
-    """Refuse ``folder`` if it holds ``finished`` (a finished run's model or checkpoint),
-    unless ``force``."""
-    if not force and (folder / finished).exists():
-        raise ValueError(
-            f"{folder}: holds a finished training run ({finished}); pass --force to train over it, "
-            "or --out another folder"
-        )
+@contextlib.contextmanager
+def training_folder(folder: Path, finished: str, force: bool) -> Iterator[Path]:
+    """Hold ``folder`` for a training run: refused while another run writes into it, and
+    if it holds ``finished`` (a finished run's model or checkpoint) unless ``force``."""
+    with held(folder, "training run"):
+        if not force and (folder / finished).exists():
+            raise ValueError(
+                f"{folder}: holds a finished training run ({finished}); pass --force to train over it, "
+                "or --out another folder"
+            )
+        yield folder

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import contextlib
 import shutil
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import tomllib
 
-from baselines.run_folder import held, refuse_finished
+from baselines.run_folder import training_folder
 
 PPO_KEYS = {
     "learning_rate",
@@ -120,15 +118,6 @@ def output_folder(cfg: dict[str, Any], out_dir, default_out: str) -> Path:
     return Path(out_dir or cfg.get("train", {}).get("out_dir", default_out))
 
 
-@contextlib.contextmanager
-def run_folder(out: Path, finished: str, force: bool) -> Iterator[Path]:
-    """Hold ``out`` for a training run (baselines/run_folder.py): refused while another
-    run writes into it, and if it holds a finished run (``finished``) unless ``force``."""
-    with held(out, "training run"):
-        refuse_finished(out, finished, force)
-        yield out
-
-
 def prepare_run(cfg: dict[str, Any], out: Path, total_timesteps, seed):
     """The seed, budget and env Config of a training run, with the exact env config and
     the training file saved in its folder ``out``."""
@@ -214,7 +203,7 @@ def train(
         ) from None
 
     cfg = load_training_config(config_path, overrides)
-    with run_folder(output_folder(cfg, out_dir, "runs/train"), "model.zip", force) as out:
+    with training_folder(output_folder(cfg, out_dir, "runs/train"), "model.zip", force) as out:
         return _train(cfg, out, total_timesteps, seed, overrides, progress)
 
 
