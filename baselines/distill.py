@@ -191,24 +191,39 @@ def rule_text(doc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def collect(model: str, settings: list[dict[str, Any]], config: Any, ticks: int, worlds: int, seed: int):
+def collect(
+    model: str,
+    settings: list[dict[str, Any]],
+    config: Any,
+    ticks: int,
+    worlds: int,
+    seed: int,
+    progress: bool = True,
+):
     """The model's observations and actions over ``ticks`` ticks of ``worlds`` worlds at
     each setting (deterministic actions, as evaluation runs them)."""
+    from tqdm.auto import tqdm
+
     from baselines.learned import LearnedPolicy
+    from xsycon_env.progress import advance
     from xsycon_env.vector import VecEnv
 
     pol = LearnedPolicy(model, seed=seed)
     if pol.observation is not None:
         config = config.replace(observation=pol.observation)
     obs_all, act_all = [], []
-    for k, s in enumerate(settings):
-        venv = VecEnv(config.replace(**s), num_worlds=worlds, seed=seed + 1000 * k, threads=1)
-        obs = venv.reset()
-        for _ in range(ticks):
-            a = pol(obs)
-            obs_all.append(obs.copy())
-            act_all.append(a)
-            obs = venv.step(a)[0]
+    total = len(settings) * ticks
+    desc = f"distill: watching the model in {len(settings)} settings"
+    with tqdm(total=total, unit="tick", desc=desc, disable=not progress, mininterval=0.5) as bar:
+        for k, s in enumerate(settings):
+            venv = VecEnv(config.replace(**s), num_worlds=worlds, seed=seed + 1000 * k, threads=1)
+            obs = venv.reset()
+            for t in range(ticks):
+                a = pol(obs)
+                obs_all.append(obs.copy())
+                act_all.append(a)
+                obs = venv.step(a)[0]
+                advance(bar, k * ticks + t + 1)
     return np.concatenate(obs_all), np.concatenate(act_all), pol.observation
 
 
@@ -221,12 +236,13 @@ def distill(
     ticks: int = 1500,
     worlds: int = 2,
     seed: int = 5000,
+    progress: bool = True,
 ) -> dict[str, Any]:
     """Fit a tree of at most ``max_leaves`` leaves to ``model``'s behaviours over the
     given settings and write it to ``out`` (JSON); returns the document."""
     from sklearn.tree import DecisionTreeClassifier
 
-    obs, actions, observation = collect(model, settings, config, ticks, worlds, seed)
+    obs, actions, observation = collect(model, settings, config, ticks, worlds, seed, progress)
     x, best = features(obs)
     y = behaviour_labels(obs, actions)
     tree = DecisionTreeClassifier(max_leaf_nodes=max_leaves, random_state=0).fit(x, y)

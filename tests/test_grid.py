@@ -320,6 +320,7 @@ def test_distil_a_model_then_run_the_rule(tmp_path):
     out = tmp_path / "rule.json"
     r = cli("distill", str(MODEL), "--out", str(out), "--grid", str(spec), "--leaves", "6", "--ticks", "150")
     assert "-> " in r.stdout and "agreement" in r.stdout
+    assert "distill: watching the model in" in r.stderr and "100%" in r.stderr, "long work shows progress"
     doc = json.loads(out.read_text())
     leaves = [n for n in doc["nodes"] if "behaviour" in n]
     assert 2 <= len(leaves) <= 6 and 0.3 < doc["agreement"] <= 1.0

@@ -132,7 +132,10 @@ def test_ctrl_c_stops_a_long_run_promptly(tmp_path):
     assert r.returncode == 130, r.stderr
     # Tolerance: the binding checks for Ctrl-C every ~50 ms; 5 s allows for a loaded machine.
     assert waited < 5.0, waited
-    assert r.stderr.strip().splitlines() == ["xsycon run: interrupted"], r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert lines[-1] == "xsycon run: interrupted" and "Traceback" not in r.stderr, r.stderr
+    # A run that takes more than a second shows its progress (ticks) until the Ctrl-C.
+    assert "run:" in r.stderr and "tick/s" in r.stderr, r.stderr
 
 
 def test_ctrl_c_keeps_sweep_rows_and_says_how_to_resume(tmp_path):

@@ -54,6 +54,7 @@ def _print_metrics(summary: dict[str, Any]) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from xsycon_env import Simulation
+    from xsycon_env.progress import step_with_bar
 
     cfg = _config(args.config, args.set)
     events = None
@@ -63,7 +64,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         events = open(args.events, "w", newline="")  # noqa: SIM115 (closed below)
     try:
         sim = Simulation(cfg, args.seed, record_events=events is not None)
-        summary = sim.run()
+        step_with_bar(sim, cfg.max_ticks, desc="run")
+        summary = sim.summary()
         _print_metrics(summary)
         if events is not None:
             ev = sim.events()

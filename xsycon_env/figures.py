@@ -345,10 +345,11 @@ def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1,
     what the scenario rules add (docs/scenarios.md): walls, wind arrows, placed beacons,
     failed carriers, charging stations, carriers' charge, the arrival intensity."""
     from xsycon_env import Simulation
+    from xsycon_env.progress import step_with_bar
 
     plt = _plt()
     sim = Simulation(config, seed=seed)
-    sim.step(tick)
+    step_with_bar(sim, tick, desc="snapshot")
     phi, blocked, scen = sim.phi_de, sim.blocked, sim.scenario
     h, w = phi.shape
     ext = (-(w // 2) - 0.5, w - w // 2 - 0.5, -(h // 2) - 0.5, h - h // 2 - 0.5)

@@ -16,3 +16,26 @@ def advance(bar: Any, done: int) -> None:
         bar.n = done  # shown once, by close()
     elif done > bar.n:
         bar.update(done - bar.n)
+
+
+def step_with_bar(sim: Any, ticks: int, desc: str) -> None:
+    """Step ``sim`` (a :class:`~xsycon_env.Simulation`) ``ticks`` ticks, or to its end if
+    that comes first, with a bar that shows only once the stepping has taken a second
+    (a large world's run takes minutes; the paper's, milliseconds, and prints nothing).
+
+    The same ticks as one ``sim.step(ticks)``: only the slices differ, which start at one
+    tick and double while a slice takes under 50 ms, so the bar moves every ~0.1 s."""
+    import time
+
+    from tqdm.auto import tqdm
+
+    start, slice_ticks = sim.ticks, 1
+    with tqdm(total=ticks, unit="tick", desc=desc, delay=1.0, mininterval=0.5) as bar:
+        while sim.ticks - start < ticks:
+            t0 = time.perf_counter()
+            ended = sim.step(min(slice_ticks, ticks - (sim.ticks - start)))
+            advance(bar, sim.ticks - start)
+            if ended:
+                break
+            if time.perf_counter() - t0 < 0.05:
+                slice_ticks *= 2
