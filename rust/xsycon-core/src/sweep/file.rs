@@ -29,8 +29,8 @@ fn beside(out: &Path, suffix: &str) -> PathBuf {
 /// A sweep's hold on its output file. Two sweeps writing one CSV at once (the same command
 /// in two terminals, or a resume while the first still runs) would interleave their rows
 /// or truncate each other's, so the second is refused while the first holds this. The
-/// lock is the operating system's (`flock`), released however its holder ends, so a
-/// killed sweep leaves nothing to clean up; the file is removed when the holder is done.
+/// lock is the operating system's (`flock`), released however its holder ends, so the
+/// file a killed sweep leaves behind blocks nobody; a holder that is done removes it.
 /// On a file system without locks the sweep runs without one.
 #[derive(Debug)]
 struct OutputLock {
