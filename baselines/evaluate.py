@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any
 
+from baselines.saving import write_csv
 from xsycon_env import config_path
 from xsycon_env.stats import mean_ci
 
@@ -190,10 +190,7 @@ def evaluate(
     if out is not None:
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        with open(out.with_suffix(".csv"), "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        write_csv(out.with_suffix(".csv"), list(rows[0]), rows)
         out.with_suffix(".md").write_text(markdown(summary))
     return rows, summary
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import tomllib
 
+from baselines.saving import write_csv
 from xsycon_env.stats import mean_ci
 
 #: The metrics written per episode.
@@ -163,12 +164,7 @@ def evaluate_grid(
         rows.extend({"policy": name, **r} for r in found)
         done.append(name)
         # Written after each policy: an interrupted evaluation keeps the finished ones.
-        tmp = path.with_suffix(".csv.tmp")
-        with open(tmp, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=["policy", *keys, "episode", "seed", *METRICS])
-            w.writeheader()
-            w.writerows(rows)
-        tmp.replace(path)
+        write_csv(path, ["policy", *keys, "episode", "seed", *METRICS], rows)
     return path
 
 

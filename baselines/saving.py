@@ -55,6 +55,26 @@ def save_model(model: Any, path: str | Path) -> Path:
     return path
 
 
+def write_csv(path: str | Path, fieldnames: list[str], rows: list[dict[str, Any]]) -> Path:
+    """A CSV of ``rows`` at ``path``, whole or not at all (as :func:`save_model`): an
+    evaluation's table is minutes of work, and a Ctrl-C while it is written must not
+    leave half of it."""
+    import csv
+
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.partial")
+    with interrupts_deferred():
+        try:
+            with open(partial, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=fieldnames)
+                w.writeheader()
+                w.writerows(rows)
+            os.replace(partial, path)
+        finally:
+            partial.unlink(missing_ok=True)
+    return path
+
+
 def checkpoint_callback(save_freq: int, save_path: Path, name_prefix: str = "model") -> Any:
     """SB3's CheckpointCallback (``NAME_<steps>_steps.zip`` every ``save_freq`` calls),
     each checkpoint saved by :func:`save_model`. Built by a function so that importing

@@ -313,3 +313,36 @@ def test_ctrl_c_stops_a_grid_evaluation_and_keeps_finished_policies(tmp_path):
     last = r.stderr.strip().splitlines()[-1]
     assert last.endswith("xsycon eval: interrupted; greedy was not finished; ev.csv is unchanged"), r.stderr
     assert "Traceback" not in r.stderr and not (tmp_path / "ev.csv").exists()
+
+
+def test_an_evaluation_table_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
+    import csv
+    import os
+    import signal
+
+    from baselines.saving import write_csv
+
+    rows = [{"policy": "greedy", "episode": i, "miss_rate": i / 10} for i in range(1000)]
+    path = write_csv(tmp_path / "eval.csv", list(rows[0]), rows[:3])
+    before = path.read_bytes()
+    real = csv.DictWriter.writerows
+
+    def broken(self, rs):
+        real(self, list(rs)[:10])
+        raise OSError("disk full")
+
+    monkeypatch.setattr(csv.DictWriter, "writerows", broken)
+    with pytest.raises(OSError, match="disk full"):
+        write_csv(path, list(rows[0]), rows)
+    assert path.read_bytes() == before, "a failed write keeps the table it would have replaced"
+
+    def hit_by_ctrl_c(self, rs):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C arrives while the rows are written
+        real(self, rs)
+
+    monkeypatch.setattr(csv.DictWriter, "writerows", hit_by_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        write_csv(path, list(rows[0]), rows)
+    with open(path, newline="") as f:
+        assert len(list(csv.DictReader(f))) == 1000, "the Ctrl-C waited for the whole table"
+    assert [p.name for p in tmp_path.iterdir()] == ["eval.csv"]  # no partial file left
