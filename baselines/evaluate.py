@@ -170,9 +170,11 @@ def evaluate(
     out: str | Path | None = "eval",
     progress: bool = True,
     turns: str | None = None,
+    command: str | None = None,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Run every policy on every config over the same seeded episodes; write
-    ``{out}.csv`` (one row per episode) and ``{out}.md`` (the summary table)."""
+    ``{out}.csv`` (one row per episode) and ``{out}.md`` (the summary table, after the
+    ``command`` that made it if given)."""
     from xsycon_env import load_config
 
     rows: list[dict[str, Any]] = []
@@ -191,7 +193,8 @@ def evaluate(
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)
         write_csv(out.with_suffix(".csv"), list(rows[0]), rows)
-        out.with_suffix(".md").write_text(markdown(summary))
+        made_by = f"Made by: `{command}`\n\n" if command else ""
+        out.with_suffix(".md").write_text(made_by + markdown(summary))
     return rows, summary
 
 
@@ -208,18 +211,24 @@ def evaluate_cli(args: Any) -> int:
         overrides=parse_set(args.set),
         out=args.out,
         turns=args.turns,
+        command=cli_command(),
     )
     print(markdown(summary))
     print(f"wrote {Path(args.out).with_suffix('.csv')} and {Path(args.out).with_suffix('.md')}")
     return 0
 
 
-def grid_cli(args: Any) -> int:
-    """``xsycon eval --grid SWEEP``: every policy on every setting of the sweep's grid;
-    writes ``{out}.csv``, ``{out}.md`` (the summary against greedy) and ``{out}.png``."""
+def cli_command() -> str:
+    """This process's ``xsycon ...`` command line, for the tables and figures it writes."""
     import shlex
     import sys
 
+    return "xsycon " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def grid_cli(args: Any) -> int:
+    """``xsycon eval --grid SWEEP``: every policy on every setting of the sweep's grid;
+    writes ``{out}.csv``, ``{out}.md`` (the summary against greedy) and ``{out}.png``."""
     from baselines.grid_eval import evaluate_grid, gap_markdown, heatmaps, read_grid, summary_markdown
 
     if args.configs or args.set or args.turns:
@@ -232,7 +241,7 @@ def grid_cli(args: Any) -> int:
     rows = read_grid(path)
     # The oracle last: it is the ceiling the others are read against.
     others = sorted((p for p in dict.fromkeys(r["policy"] for r in rows) if p != "greedy"), key=lambda p: p == "oracle")
-    command = "xsycon " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    command = cli_command()
     text = summary_markdown(rows, others) if others else "greedy only: nothing to compare\n"
     if "oracle" in others:
         local = [p for p in ["greedy", *others] if p != "oracle"]

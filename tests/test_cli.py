@@ -132,6 +132,7 @@ def test_train_then_eval_the_model(tmp_path):
     assert len(ev) == 9 and {e["policy"] for e in ev} == {"greedy", "random", "run"}
     md = (tmp_path / "ev.md").read_text()
     assert "mean_latency (ticks)" in md and "miss_rate" in md and "Random can miss" in md
+    assert md.startswith(f"Made by: `xsycon eval {env} --policy greedy"), md[:200]
 
 
 def test_eval_in_the_papers_turn_order(tmp_path):
