@@ -346,3 +346,31 @@ def test_an_evaluation_table_is_written_whole_or_not_at_all(tmp_path, monkeypatc
     with open(path, newline="") as f:
         assert len(list(csv.DictReader(f))) == 1000, "the Ctrl-C waited for the whole table"
     assert [p.name for p in tmp_path.iterdir()] == ["eval.csv"]  # no partial file left
+
+
+@pytest.mark.parametrize(
+    "module, argv, extra",
+    [
+        ("sklearn", ["distill", "results/ppo_baseline_40M/model.zip", "--out", "{tmp}/d.json"], "rl"),
+        ("stable_baselines3", ["eval", "--policy", "results/ppo_baseline_40M/model.zip", "--episodes", "1"], "rl"),
+        ("filelock", ["study", "configs/study/algorithms.toml"], "rl"),
+    ],
+)
+def test_a_command_whose_extra_is_missing_names_the_extra(tmp_path, monkeypatch, capsys, module, argv, extra):
+    from xsycon_env.cli import main
+
+    class NotInstalled:
+        """The import system's own error for a package that is not there."""
+
+        def find_spec(self, fullname, path, target=None):
+            if fullname == module or fullname.startswith(module + "."):
+                raise ModuleNotFoundError(f"No module named {fullname!r}", name=fullname)
+            return None
+
+    monkeypatch.chdir(Path(xs.__file__).parent.parent)
+    for name in [m for m in sys.modules if m == module or m.startswith(module + ".")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setattr(sys, "meta_path", [NotInstalled(), *sys.meta_path])
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"xsycon {argv[0]}: this needs {module}, from the {extra!r} extra: pip install 'xsycon[{extra}]'"]

@@ -557,6 +557,32 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: The optional extra (pyproject.toml) that installs each module a command may need.
+MODULE_EXTRAS = {
+    "stable_baselines3": "rl",
+    "sb3_contrib": "rl",
+    "tensorboard": "rl",
+    "sklearn": "rl",
+    "filelock": "rl",
+    "torch": "rl",
+    "ray": "ray",
+    "pygame": "human",
+    "starlette": "view",
+    "uvicorn": "view",
+    "websockets": "view",
+}
+
+
+def missing_extra(e: ImportError) -> str | None:
+    """What to install for a module a command needs and this install lacks, or None."""
+    # Only a missing package itself (`import sklearn.tree` without sklearn names
+    # `sklearn`); a module missing inside an installed one is another problem.
+    if isinstance(e, ModuleNotFoundError) and e.name in MODULE_EXTRAS:
+        extra = MODULE_EXTRAS[e.name]
+        return f"this needs {e.name}, from the {extra!r} extra: pip install 'xsycon[{extra}]'"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """The command line. Every expected failure is one line on stderr and exit 2;
     Ctrl-C is one line saying what was kept, and exit 130."""
@@ -601,6 +627,8 @@ def main(argv: list[str] | None = None) -> int:
         message = str(e) or type(e).__name__
         if isinstance(e, OSError) and e.filename and e.strerror:
             message = f"{e.filename}: {e.strerror}"
+        if isinstance(e, ImportError):
+            message = missing_extra(e) or message
         print(f"{prefix}: {message.splitlines()[0] if message else message}", file=sys.stderr)
         return 2
 
