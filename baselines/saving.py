@@ -38,40 +38,42 @@ def interrupts_deferred() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
-def save_model(model: Any, path: str | Path) -> Path:
-    """``model.save`` (SB3) to ``path``, whole or not at all: written to a partial file
-    with Ctrl-C held back, flushed to disk, then renamed into place."""
-    path = Path(path)
+@contextlib.contextmanager
+def written_whole(path: Path) -> Iterator[Path]:
+    """The partial file beside ``path`` for the block to write; renamed into place when
+    the block ends, with Ctrl-C held back meanwhile, and removed if the block fails, so
+    ``path`` is the old file or the whole new one, never half of one."""
     partial = path.with_name(f".{path.name}.partial")
     with interrupts_deferred():
         try:
-            with open(partial, "wb") as f:
-                model.save(f)
-                f.flush()
-                os.fsync(f.fileno())
+            yield partial
             os.replace(partial, path)
         finally:
             partial.unlink(missing_ok=True)
+
+
+def save_model(model: Any, path: str | Path) -> Path:
+    """``model.save`` (SB3) to ``path``, whole or not at all (:func:`written_whole`),
+    flushed to disk before it is renamed into place."""
+    path = Path(path)
+    with written_whole(path) as partial, open(partial, "wb") as f:
+        model.save(f)
+        f.flush()
+        os.fsync(f.fileno())
     return path
 
 
 def write_csv(path: str | Path, fieldnames: list[str], rows: list[dict[str, Any]]) -> Path:
-    """A CSV of ``rows`` at ``path``, whole or not at all (as :func:`save_model`): an
+    """A CSV of ``rows`` at ``path``, whole or not at all (:func:`written_whole`): an
     evaluation's table is minutes of work, and a Ctrl-C while it is written must not
     leave half of it."""
     import csv
 
     path = Path(path)
-    partial = path.with_name(f".{path.name}.partial")
-    with interrupts_deferred():
-        try:
-            with open(partial, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=fieldnames)
-                w.writeheader()
-                w.writerows(rows)
-            os.replace(partial, path)
-        finally:
-            partial.unlink(missing_ok=True)
+    with written_whole(path) as partial, open(partial, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fieldnames)
+        w.writeheader()
+        w.writerows(rows)
     return path
 
 
