@@ -95,18 +95,19 @@ def train_rllib(
     a finished run (``checkpoint``) is refused unless ``force``, and so is one another
     training run is writing into."""
     from baselines.run_folder import training_folder
-    from baselines.train import output_folder
+    from baselines.train import env_config, output_folder
 
     try:
         import ray.rllib  # noqa: F401  (missing: said before anything is written)
     except ImportError as e:
         raise ImportError("an [rllib] training config needs RLlib: pip install 'xsycon[rllib]'") from e
     cfg = load_rllib_config(config_path)
+    env_cfg = env_config(cfg)
     with training_folder(output_folder(cfg, out_dir, "runs/rllib"), "checkpoint", force) as out:
-        return _train_rllib(cfg, out, total_timesteps, seed, address)
+        return _train_rllib(cfg, out, env_cfg, total_timesteps, seed, address)
 
 
-def _train_rllib(cfg: dict[str, Any], out: Path, total_timesteps, seed, address) -> Path:
+def _train_rllib(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, seed, address) -> Path:
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
@@ -121,7 +122,7 @@ def _train_rllib(cfg: dict[str, Any], out: Path, total_timesteps, seed, address)
     from xsycon_env.xsycon_v0 import parallel_env
 
     rl = dict(cfg.get("rllib", {}))
-    seed, total, env_cfg = prepare_run(cfg, out, total_timesteps, seed)
+    seed, total = prepare_run(cfg, out, env_cfg, total_timesteps, seed)
     carriers = env_cfg.num_carriers
     toml_text = env_cfg.to_toml()
 

@@ -118,16 +118,16 @@ def output_folder(cfg: dict[str, Any], out_dir, default_out: str) -> Path:
     return Path(out_dir or cfg.get("train", {}).get("out_dir", default_out))
 
 
-def prepare_run(cfg: dict[str, Any], out: Path, total_timesteps, seed):
-    """The seed, budget and env Config of a training run, with the exact env config and
-    the training file saved in its folder ``out``."""
+def prepare_run(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, seed):
+    """The seed and budget of a training run, with its exact env config (``env_cfg``,
+    :func:`env_config`, resolved before the folder is taken, so that a bad one leaves no
+    folder) and the training file saved in its folder ``out``."""
     tr = cfg.get("train", {})
     seed = int(seed if seed is not None else tr.get("seed", 0))
     total = int(total_timesteps or tr.get("total_timesteps", 1_000_000))
-    env_cfg = env_config(cfg)
     (out / "env.toml").write_text(env_cfg.to_toml())
     shutil.copyfile(cfg["_path"], out / "train.toml")
-    return seed, total, env_cfg
+    return seed, total
 
 
 def env_config(cfg: dict[str, Any]):
@@ -203,11 +203,12 @@ def train(
         ) from None
 
     cfg = load_training_config(config_path, overrides)
+    env_cfg = env_config(cfg)
     with training_folder(output_folder(cfg, out_dir, "runs/train"), "model.zip", force) as out:
-        return _train(cfg, out, total_timesteps, seed, overrides, progress)
+        return _train(cfg, out, env_cfg, total_timesteps, seed, overrides, progress)
 
 
-def _train(cfg: dict[str, Any], out: Path, total_timesteps, seed, overrides, progress: bool) -> Path:
+def _train(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, seed, overrides, progress: bool) -> Path:
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.logger import configure
@@ -217,7 +218,7 @@ def _train(cfg: dict[str, Any], out: Path, total_timesteps, seed, overrides, pro
     from xsycon_env.settings import SettingsDistribution
 
     vec, ppo, tr = cfg.get("vec", {}), dict(cfg.get("ppo", {})), cfg.get("train", {})
-    seed, total, env_cfg = prepare_run(cfg, out, total_timesteps, seed)
+    seed, total = prepare_run(cfg, out, env_cfg, total_timesteps, seed)
     if overrides:
         import json
 

@@ -199,6 +199,14 @@ def test_training_without_tensorboard_says_which_extra_to_install(monkeypatch, t
     assert not (tmp_path / "run").exists()  # refused before anything was written
 
 
+def test_a_training_config_with_a_bad_env_leaves_no_folder(tmp_path):
+    cfg = tmp_path / "t.toml"
+    cfg.write_text('[env]\nbase = "nothere.toml"\n[train]\nout_dir = "' + str(tmp_path / "run") + '"\n')
+    r = cli("train", str(cfg))
+    assert r.returncode == 2 and "nothere.toml" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "run").exists(), "refused before the output folder was made"
+
+
 def test_a_config_path_of_another_type_is_named():
     with pytest.raises(TypeError, match=r"load_config: path: expected the path of a TOML file .*got 123"):
         xs.load_config(123)
