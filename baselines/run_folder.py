@@ -14,6 +14,7 @@ refused unless ``force``.
 from __future__ import annotations
 
 import contextlib
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -45,14 +46,39 @@ def held(folder: Path, what: str, lock_name: str = LOCK_NAME) -> Iterator[Path]:
         lock.release()
 
 
+#: What a training run writes into its folder (SB3's and RLlib's), besides its configs.
+RUN_OUTPUTS = (
+    "model.zip",
+    "model_interrupted.zip",
+    "checkpoints",
+    "checkpoint",
+    "checkpoint_interrupted",
+    "progress.csv",
+    "timing.toml",
+    "learning_curve.png",
+    "overrides.json",
+    "events.out.tfevents.*",
+)
+
+
 @contextlib.contextmanager
 def training_folder(folder: Path, finished: str, force: bool) -> Iterator[Path]:
     """Hold ``folder`` for a training run: refused while another run writes into it, and
-    if it holds ``finished`` (a finished run's model or checkpoint) unless ``force``."""
+    if it holds ``finished`` (a finished run's model or checkpoint) unless ``force``. With
+    ``force`` the finished run's outputs are removed first, so that the folder never
+    mixes two runs (an interrupted new run beside the old model, two runs' curves in
+    TensorBoard); anything else in the folder is left alone."""
     with held(folder, "training run"):
-        if not force and (folder / finished).exists():
-            raise ValueError(
-                f"{folder}: holds a finished training run ({finished}); pass --force to train over it, "
-                "or --out another folder"
-            )
+        if (folder / finished).exists():
+            if not force:
+                raise ValueError(
+                    f"{folder}: holds a finished training run ({finished}); pass --force to train over it, "
+                    "or --out another folder"
+                )
+            for pattern in RUN_OUTPUTS:
+                for old in folder.glob(pattern):
+                    if old.is_dir():
+                        shutil.rmtree(old)
+                    else:
+                        old.unlink()
         yield folder

@@ -240,10 +240,14 @@ def test_a_finished_run_is_kept_and_a_folder_has_one_writer_at_a_time(tmp_path):
     (tmp_path / "rl" / "checkpoint").mkdir(parents=True)
     with pytest.raises(ValueError, match=r"holds a finished training run \(checkpoint\)"):
         train_rllib(rllib_cfg, out_dir=tmp_path / "rl")
-    # --force trains over the finished run (the same seed: the same model, written again).
+    # --force trains over the finished run (the same seed: the same model, written again),
+    # its outputs removed first: one run's curves, not two; other files stay.
     stamp = (run / "model.zip").stat().st_mtime_ns
+    (run / "notes.txt").write_text("mine")
+    assert len(list(run.glob("events.out.tfevents.*"))) == 1
     train(base, out_dir=run, total_timesteps=200, progress=False, force=True)
     assert (run / "model.zip").stat().st_mtime_ns != stamp
+    assert len(list(run.glob("events.out.tfevents.*"))) == 1 and (run / "notes.txt").read_text() == "mine"
 
 
 @pytest.mark.parametrize(
