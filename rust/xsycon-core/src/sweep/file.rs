@@ -183,6 +183,17 @@ impl SweepFile {
         if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
+        // The CSV is rewritten by a rename when the sweep is done, which would replace a
+        // device such as /dev/null with a file, and reading one for rows may never end
+        // (/dev/zero, /dev/full): only a regular file, or none yet, is an output.
+        if let Ok(m) = std::fs::metadata(out) {
+            if !m.is_file() {
+                return Err(table_err(format!(
+                    "is {}, not a file; expected the path of a CSV file to write (it may not exist yet)",
+                    if m.is_dir() { "a folder" } else { "a device or other special file" }
+                )));
+            }
+        }
         let lock = OutputLock::acquire(out)?;
         // A file "holds rows" past its header line; a header alone (a sweep stopped before
         // its first run finished) is nothing to keep.

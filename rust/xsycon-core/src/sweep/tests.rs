@@ -127,3 +127,23 @@ fn a_second_sweep_on_a_file_being_written_is_refused() {
     assert_eq!(r.written, 6);
     assert!(!lock.exists());
 }
+
+#[cfg(unix)]
+#[test]
+fn an_output_that_is_not_a_file_is_refused_before_anything_is_written() {
+    // A device such as /dev/null would be replaced by the rename that puts the finished
+    // CSV in grid order, and /dev/zero read for rows would never end; a socket and a
+    // folder stand in for them here (a FIFO would block an open forever if this broke).
+    let (dir, spec, _) = sweep_dir("");
+    let socket = dir.path().join("runs.sock");
+    let _listener = std::os::unix::net::UnixListener::bind(&socket).unwrap();
+    let folder = dir.path().join("runs");
+    std::fs::create_dir(&folder).unwrap();
+    for (out, what) in [(&socket, "a device or other special file"), (&folder, "a folder")] {
+        let e = run(&spec, out, false, true).unwrap_err().to_string();
+        assert!(e.contains(&format!("is {what}, not a file")), "{e}");
+        assert!(!crate::sweep::fingerprint_path(out).exists(), "no fingerprint written beside {}", out.display());
+    }
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::metadata(&socket).unwrap().file_type().is_socket(), "the socket is left as it was");
+}
