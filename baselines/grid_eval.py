@@ -214,6 +214,8 @@ def heatmaps(rows: list[dict[str, Any]], policies: list[str], out: str | Path, c
     import matplotlib.pyplot as plt
     from matplotlib.colors import TwoSlopeNorm
 
+    from xsycon_env.figures import save_figure
+
     table = {p: paired(rows, p) for p in policies}
     any_rows = next(iter(table.values()))
     # A key the grid does not vary is one row or column of blocks.
@@ -263,8 +265,7 @@ def heatmaps(rows: list[dict[str, Any]], policies: list[str], out: str | Path, c
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.5 / fig.get_figheight()))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out, dpi=110)
     return out
 
 

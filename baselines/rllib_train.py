@@ -218,6 +218,8 @@ def learning_curve(run_dir: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from xsycon_env.figures import save_figure
+
     with open(run_dir / "progress.csv", newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["episode_return_mean"] not in ("", "nan")]
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
@@ -237,8 +239,7 @@ def learning_curve(run_dir: Path) -> Path:
     ax.legend(loc="lower right")
     fig.text(0.01, 0.01, f"xsycon train {run_dir / 'train.toml'}", fontsize=6, color="gray")
     path = run_dir / "learning_curve.png"
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path, dpi=120, bbox_inches="tight")
     return path
 
 

@@ -310,6 +310,8 @@ def learning_curves(study: dict[str, Any], curves: list[dict[str, Any]], refs: d
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from xsycon_env.figures import save_figure
+
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
     for key, ax, label in (
         ("mean_latency", axes[0], "time in system (ticks)"),
@@ -336,6 +338,5 @@ def learning_curves(study: dict[str, Any], curves: list[dict[str, Any]], refs: d
         f"made by: xsycon study {study['path']}"
     )
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    save_figure(fig, out, dpi=120)
     return out

@@ -351,6 +351,8 @@ def learning_curve(run_dir: str | Path, up_to: int | None = None, reference: dic
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from xsycon_env.figures import save_figure
+
     run_dir = Path(run_dir)
     with open(run_dir / "progress.csv", newline="") as f:
         rows = [r for r in csv.DictReader(f) if r.get("episode/miss_rate")]
@@ -383,8 +385,7 @@ def learning_curve(run_dir: str | Path, up_to: int | None = None, reference: dic
     )
     fig.tight_layout()
     out = run_dir / "learning_curve.png"
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    save_figure(fig, out, dpi=120)
     return out
 
 

@@ -73,6 +73,9 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["render", "--frames", "0", "--out", "a.gif"], ["--frames"]),
         (["render", "--out", "x.avi"], [".gif or .mp4"]),
         (["figures", SWEEP, "--out", "figs"], ["not a sweep CSV"]),
+        (["sweep", SWEEP, "--out", "."], ["is a folder, not a file"]),
+        # A FIFO stands in for /dev/null, which a finished sweep's rename would replace.
+        (["sweep", SWEEP, "--out", "pipe.csv"], ["pipe.csv", "special file, not a file"]),
         (["report", "header_only.csv"], ["no runs"]),
         (["figures", "header_only.csv", "--out", "figs"], ["no runs"]),
         (["bench", "nope"], ["unknown benchmark"]),
@@ -83,6 +86,7 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
 )
 def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
     (tmp_path / "header_only.csv").write_text(",".join(xs.sweep_columns(SWEEP)) + "\n")
+    os.mkfifo(tmp_path / "pipe.csv")
     r = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2, (r.returncode, r.stderr)
@@ -354,6 +358,33 @@ def test_an_evaluation_table_is_written_whole_or_not_at_all(tmp_path, monkeypatc
     with open(path, newline="") as f:
         assert len(list(csv.DictReader(f))) == 1000, "the Ctrl-C waited for the whole table"
     assert [p.name for p in tmp_path.iterdir()] == ["eval.csv"]  # no partial file left
+
+
+@pytest.mark.parametrize("what", ["run", "snapshot"])
+def test_a_write_that_fails_names_its_file_and_leaves_no_half_of_it(what, tmp_path, capsys):
+    """A full disk, as the kernel reports it: files are limited to 4 kB (RLIMIT_FSIZE), so
+    the per-demand log (some 6 kB) and the PNG (some 40 kB) fail part way, with an error
+    that carries no file name of its own."""
+    import resource
+
+    from xsycon_env import cli
+    from xsycon_env.figures import _plt
+
+    _plt()  # matplotlib and its font cache loaded before the limit
+    out = tmp_path / ("events.csv" if what == "run" else "world.png")
+    argv = ["run", "--events", str(out)] if what == "run" else ["snapshot", "--tick", "3", "--out", str(out)]
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of a kill
+    resource.setrlimit(resource.RLIMIT_FSIZE, (4096, hard))
+    try:
+        code = cli.main(argv)
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, previous)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2, err
+    assert err[-1] == f"xsycon {what}: {out}: File too large", err
+    assert not out.exists(), "no half file is left (the PNG's is removed by Pillow)"
 
 
 @pytest.mark.parametrize(

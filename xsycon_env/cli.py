@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import math
 import os
@@ -70,14 +71,21 @@ def cmd_run(args: argparse.Namespace) -> int:
         if events is not None:
             ev = sim.events()
             cols = list(ev)
-            w = csv.writer(events)
-            w.writerow(cols)
-            for row in zip(*(ev[c].tolist() for c in cols)):
-                w.writerow(row)
+            try:
+                w = csv.writer(events)
+                w.writerow(cols)
+                for row in zip(*(ev[c].tolist() for c in cols)):
+                    w.writerow(row)
+                events.close()
+            except OSError as e:
+                # A full disk: no half log is left behind, and the error names the file.
+                Path(args.events).unlink(missing_ok=True)
+                raise OSError(e.errno, e.strerror, args.events) from e
             print(f"per-demand log: {args.events} ({len(ev['id'])} demands)")
     finally:
         if events is not None:
-            events.close()
+            with contextlib.suppress(OSError):  # closed above, or failed and reported
+                events.close()
     return 0
 
 

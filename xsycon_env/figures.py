@@ -73,6 +73,22 @@ def _plt():
     return plt
 
 
+def save_figure(fig: Any, path: str | os.PathLike[str], **savefig_kwargs: Any) -> Path:
+    """``fig.savefig(path, **savefig_kwargs)``, then the figure is closed. A write that
+    fails on a full disk raises an OSError without a file name; it is raised again
+    naming ``path``, so the command's one-line error says which file."""
+    path = Path(path)
+    try:
+        fig.savefig(path, **savefig_kwargs)
+    except OSError as e:
+        if e.filename is None and e.strerror:
+            raise OSError(e.errno, e.strerror, str(path)) from e
+        raise
+    finally:
+        _plt().close(fig)
+    return path
+
+
 def miss_vs_kappa(ours, ref, out: Path) -> Path:
     """F1: miss rate against kappa at the baseline slice (C 25, hazard 0.15, p_new_de 0.03)."""
     plt = _plt()
@@ -298,8 +314,7 @@ def entropy_histogram(ours, ref, out: Path) -> Path:
 
 def _save(fig, path: Path, data: list[list[Any]], header: list[str]) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    _plt().close(fig)
+    save_figure(fig, path, dpi=120, bbox_inches="tight")
     _write_data(path.with_suffix(".csv"), header, data)
     return path
 
@@ -459,6 +474,5 @@ def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1,
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=7, framealpha=0.8)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, out, dpi=120, bbox_inches="tight")
     return out

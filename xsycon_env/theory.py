@@ -100,6 +100,8 @@ def profile_report(out_dir: str, size: int = 61, ticks: int = 3000) -> tuple[str
     import matplotlib.pyplot as plt
     from scipy.special import k0
 
+    from xsycon_env.figures import save_figure
+
     rows = ["| diffusion | d | decay | l theory | l fitted | relative error |", "|---|---|---|---|---|---|"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     data: list[list[object]] = []
@@ -140,8 +142,7 @@ def profile_report(out_dir: str, size: int = 61, ticks: int = 3000) -> tuple[str
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "hydraulic_length.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     import csv
 
     with open(path.with_suffix(".csv"), "w", newline="") as f:  # the numbers behind the figure
