@@ -79,6 +79,8 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["report", "header_only.csv"], ["no runs"]),
         (["figures", "header_only.csv", "--out", "figs"], ["no runs"]),
         (["bench", "nope"], ["unknown benchmark"]),
+        (["view", "--no-browser", "--models", "nosuch"], ["--models nosuch", "no such folder"]),
+        (["view", "--no-browser", "--host", "256.1.1.1"], ["--host 256.1.1.1", "not an address of this machine"]),
         # A model config given where a training or study config belongs.
         (["train", str(xs.config_path("paper.toml"))], ["keys outside a table", "alpha", "under [env]"]),
         (["study", str(xs.config_path("paper.toml"))], ["keys outside a table", "[arm], [study]"]),

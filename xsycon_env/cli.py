@@ -250,13 +250,16 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def view_policies(models: str) -> dict:
+def view_policies(models: str | None) -> dict:
     """The view's policy picker: the built-in greedy controller, random, and every
-    model.zip under ``models`` (named by its folder)."""
+    model.zip under ``models`` (named by its folder). A folder named must exist; the
+    default, ``results/``, may not (a plain install run elsewhere)."""
     from baselines import make_policy
 
     policies: dict = {"greedy": None, "random": lambda cfg, seed: make_policy("random", cfg, seed)}
-    root = Path(models)
+    root = Path(models or "results")
+    if models is not None and not root.is_dir():
+        raise ValueError(f"--models {models}: no such folder (expected the folder searched for model.zip files)")
     for path in sorted(root.glob("**/model.zip")) if root.is_dir() else []:
         name = str(path.parent.relative_to(root)) if path.parent != root else path.stem
         policies[name] = lambda cfg, seed, p=str(path): make_policy(p, cfg, seed)
@@ -479,7 +482,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--port", type=whole(1, 65535), default=8000, help="port to serve on (default 8000)")
     sp.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     sp.add_argument("--no-browser", action="store_true", help="do not open the page in a browser")
-    sp.add_argument("--models", default="results", help="folder searched for model.zip files (default results/)")
+    sp.add_argument("--models", help="folder searched for model.zip files (default results/, if there)")
     sp.add_argument("--seed", type=seed, default=1, help="the seed of every setup (default 1)")
     sp.set_defaults(func=cmd_view)
 

@@ -21,6 +21,7 @@ Rows of the grids are south to north (row 0 = min_pycor), as everywhere in xsyco
 from __future__ import annotations
 
 import asyncio
+import errno
 import json
 import math
 import os
@@ -318,6 +319,13 @@ def check_port(host: str, port: int) -> None:
         try:
             s.bind((host, port))
         except OSError as e:
+            # A name that does not resolve, or an address that is not this machine's, is
+            # the host's fault, not the port's.
+            if isinstance(e, socket.gaierror) or e.errno == errno.EADDRNOTAVAIL:
+                raise OSError(
+                    f"--host {host}: not an address of this machine ({e.strerror}); "
+                    "expected 127.0.0.1, 0.0.0.0 or one of its own addresses"
+                ) from None
             raise OSError(
                 f"port {port} on {host} is in use or not available ({e.strerror}); pick another with --port"
             ) from None
