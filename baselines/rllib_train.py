@@ -17,6 +17,7 @@ return and the SPEC metrics of the episodes that ended) and ``learning_curve.png
 from __future__ import annotations
 
 import csv
+import math
 import os
 import tempfile
 import time
@@ -38,6 +39,21 @@ RLLIB_KEYS = {
     "net_arch",
     "env",
 }
+#: What each number of [rllib] must be, as :data:`baselines.train.NUMBER_RULES` (whole
+#: number?, lowest, highest, lowest allowed itself?).
+RLLIB_NUMBER_RULES: dict[tuple[str, str], tuple[bool, float, float, bool]] = {
+    ("rllib", "num_env_runners"): (True, 0, 4096, True),
+    ("rllib", "num_envs_per_env_runner"): (True, 1, 4096, True),
+    ("rllib", "rollout_fragment_length"): (True, 1, math.inf, True),
+    ("rllib", "train_batch_size"): (True, 1, math.inf, True),
+    ("rllib", "minibatch_size"): (True, 1, math.inf, True),
+    ("rllib", "num_epochs"): (True, 1, math.inf, True),
+    ("rllib", "lr"): (False, 0, math.inf, False),
+    ("rllib", "gamma"): (False, 0, 1, True),
+    ("rllib", "lambda_"): (False, 0, 1, True),
+    ("rllib", "entropy_coeff"): (False, 0, math.inf, True),
+}
+
 #: How RLlib reaches the env: ``native`` (xsycon_env.rllib_env, RLlib's MultiAgentEnv over the
 #: Rust world) or ``pettingzoo`` (the ParallelEnv through RLlib's ParallelPettingZooEnv).
 ENVS = ("native", "pettingzoo")
@@ -67,7 +83,7 @@ def log_spec_metrics(*, episode: Any, metrics_logger: Any = None, **_: Any) -> N
 
 def load_rllib_config(path: str | Path) -> dict[str, Any]:
     """Read an RLlib training TOML: [env] (base config + overrides), [rllib], [train]."""
-    from baselines.train import read_tables
+    from baselines.train import NUMBER_RULES, check_net_arch, check_numbers, read_tables
 
     path = Path(path)
     cfg = read_tables(path, {"env", "rllib", "train"})
@@ -77,6 +93,8 @@ def load_rllib_config(path: str | Path) -> dict[str, Any]:
     bad = set(cfg.get("train", {})) - {"total_timesteps", "out_dir", "seed"}
     if bad:
         raise ValueError(f"{path}: unknown [train] keys {sorted(bad)}; expected out_dir, seed, total_timesteps")
+    check_numbers(path, cfg, {k: r for k, r in NUMBER_RULES.items() if k[0] == "train"} | RLLIB_NUMBER_RULES)
+    check_net_arch(path, cfg, "rllib")
     cfg["_path"] = path
     return cfg
 
@@ -95,13 +113,14 @@ def train_rllib(
     a finished run (``checkpoint``) is refused unless ``force``, and so is one another
     training run is writing into."""
     from baselines.run_folder import training_folder
-    from baselines.train import env_config, output_folder
+    from baselines.train import check_budget_and_seed, env_config, output_folder
 
     try:
         import ray.rllib  # noqa: F401  (missing: said before anything is written)
     except ImportError as e:
         raise ImportError("an [rllib] training config needs RLlib: pip install 'xsycon[rllib]'") from e
     cfg = load_rllib_config(config_path)
+    check_budget_and_seed(cfg["_path"], total_timesteps, seed)
     env_cfg = env_config(cfg)
     with training_folder(output_folder(cfg, out_dir, "runs/rllib"), "checkpoint", force) as out:
         return _train_rllib(cfg, out, env_cfg, total_timesteps, seed, address)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import shutil
 import time
 from pathlib import Path
@@ -33,6 +34,74 @@ ALGORITHMS = ("PPO", "RecurrentPPO", "MAPPO")
 
 #: Policy keyword arguments a training config may set in [ppo], besides net_arch.
 POLICY_KEYS = {"lstm_hidden_size"}
+
+#: What each number of a training config must be, checked as the file is read, so that a
+#: bad one is named in one line before any folder is made (SB3 and torch would fail later
+#: with an assertion or a message that names no key, or train on, as with gamma = 1.5):
+#: (table, key) -> (whole number?, lowest, highest, lowest allowed itself?).
+NUMBER_RULES: dict[tuple[str, str], tuple[bool, float, float, bool]] = {
+    ("ppo", "learning_rate"): (False, 0, math.inf, False),
+    ("ppo", "n_steps"): (True, 1, math.inf, True),
+    ("ppo", "batch_size"): (True, 2, math.inf, True),  # SB3: "must be greater than 1"
+    ("ppo", "n_epochs"): (True, 1, math.inf, True),
+    ("ppo", "gamma"): (False, 0, 1, True),
+    ("ppo", "gae_lambda"): (False, 0, 1, True),
+    ("ppo", "clip_range"): (False, 0, math.inf, False),
+    ("ppo", "ent_coef"): (False, 0, math.inf, True),
+    ("ppo", "vf_coef"): (False, 0, math.inf, True),
+    ("ppo", "max_grad_norm"): (False, 0, math.inf, False),
+    ("ppo", "lstm_hidden_size"): (True, 1, math.inf, True),
+    ("vec", "num_worlds"): (True, 1, 2**32 - 1, True),
+    ("vec", "threads"): (True, 0, 4096, True),
+    ("vec", "seed"): (True, 0, 2**64 - 1, True),
+    ("train", "total_timesteps"): (True, 1, math.inf, True),
+    ("train", "checkpoint_every"): (True, 0, math.inf, True),  # 0: no checkpoints
+    ("train", "seed"): (True, 0, 2**32 - 1, True),  # SB3 and RLlib seed numpy with it
+    ("train", "torch_threads"): (True, 1, math.inf, True),
+}
+
+
+def number_error(value: Any, rule: tuple[bool, float, float, bool]) -> str | None:
+    """What is wrong with ``value`` under ``rule`` (:data:`NUMBER_RULES`), or None."""
+    integer, lo, hi, lo_included = rule
+    kind = "a whole number" if integer else "a number"
+    if math.isinf(hi):
+        bound = f">= {lo}" if lo_included else f"> {lo}"
+    else:
+        bound = f"from {lo} to {hi}" if lo_included else f"in ({lo}, {hi}]"
+    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok_type or not math.isfinite(value):
+        return f"expected {kind} {bound}, got {value!r}"
+    if value < lo or value > hi or (value == lo and not lo_included):
+        return f"expected {kind} {bound}, got {value!r}"
+    return None
+
+
+def check_numbers(path: Path, cfg: dict[str, Any], rules: dict[tuple[str, str], tuple[bool, float, float, bool]]):
+    """Every number of ``cfg`` that ``rules`` names, checked (ValueError naming the key)."""
+    for (table, key), rule in rules.items():
+        if key in cfg.get(table, {}):
+            problem = number_error(cfg[table][key], rule)
+            if problem:
+                raise ValueError(f"{path}: [{table}] {key}: {problem}")
+
+
+def check_net_arch(path: Path, cfg: dict[str, Any], table: str) -> None:
+    """``[table] net_arch``, if set: the hidden layers' widths (ValueError naming it)."""
+    arch = cfg.get(table, {}).get("net_arch", [])
+    if not isinstance(arch, list) or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in arch):
+        raise ValueError(
+            f"{path}: [{table}] net_arch: expected a list of layer widths, whole numbers >= 1, got {arch!r}"
+        )
+
+
+def check_budget_and_seed(path: Path, total_timesteps: Any, seed: Any) -> None:
+    """A run's ``total_timesteps`` and ``seed`` given to :func:`train` (or the CLI) instead
+    of the config's, checked as the config's are."""
+    for name, value in (("total_timesteps", total_timesteps), ("seed", seed)):
+        problem = None if value is None else number_error(value, NUMBER_RULES[("train", name)])
+        if problem:
+            raise ValueError(f"{path}: {name}: {problem}")
 
 
 def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
@@ -98,10 +167,6 @@ def load_training_config(path: str | Path, overrides: dict[str, Any] | None = No
         )
     if "lstm_hidden_size" in ppo and ppo.get("algorithm") != "RecurrentPPO":
         raise ValueError(f"{path}: [ppo] lstm_hidden_size: only for algorithm = 'RecurrentPPO'")
-    for table, key in (("ppo", "lstm_hidden_size"), ("train", "torch_threads")):
-        v = cfg.get(table, {}).get(key)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
-            raise ValueError(f"{path}: [{table}] {key}: expected an integer >= 1, got {v!r}")
     for section, keys in {
         "vec": {"num_worlds", "threads", "seed"},
         "train": {"total_timesteps", "checkpoint_every", "out_dir", "seed", "init", "torch_threads"},
@@ -109,6 +174,8 @@ def load_training_config(path: str | Path, overrides: dict[str, Any] | None = No
         bad = set(cfg.get(section, {})) - keys
         if bad:
             raise ValueError(f"{path}: unknown [{section}] keys {sorted(bad)}; expected {sorted(keys)}")
+    check_numbers(path, cfg, NUMBER_RULES)
+    check_net_arch(path, cfg, "ppo")
     cfg["_path"] = path
     return cfg
 
@@ -203,6 +270,7 @@ def train(
         ) from None
 
     cfg = load_training_config(config_path, overrides)
+    check_budget_and_seed(cfg["_path"], total_timesteps, seed)
     env_cfg = env_config(cfg)
     with training_folder(output_folder(cfg, out_dir, "runs/train"), "model.zip", force) as out:
         return _train(cfg, out, env_cfg, total_timesteps, seed, overrides, progress)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -211,6 +212,60 @@ def test_a_training_config_with_a_bad_env_leaves_no_folder(tmp_path):
     r = cli("train", str(cfg))
     assert r.returncode == 2 and "nothere.toml" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert not (tmp_path / "run").exists(), "refused before the output folder was made"
+
+
+@pytest.mark.parametrize(
+    "table, key, value, words",
+    [
+        ("ppo", "learning_rate", "-1", "a number > 0, got -1"),  # torch: "Invalid learning rate"
+        ("ppo", "n_steps", "0", "a whole number >= 1, got 0"),  # SB3: an AssertionError
+        ("ppo", "gamma", "1.5", "a number from 0 to 1, got 1.5"),  # SB3 trained with it
+        ("ppo", "ent_coef", '"x"', "a number >= 0, got 'x'"),  # torch: "only integer tensors..."
+        ("ppo", "net_arch", "[0]", "a list of layer widths, whole numbers >= 1, got [0]"),  # trained
+        ("train", "total_timesteps", "0", "a whole number >= 1, got 0"),  # saved an untrained model
+        ("train", "checkpoint_every", "-5", "a whole number >= 0, got -5"),
+        ("vec", "num_worlds", "0", "a whole number from 1 to 4294967295, got 0"),  # left a folder
+    ],
+)
+def test_a_bad_training_number_is_named_before_any_folder(table, key, value, words, tmp_path):
+    from baselines.train import train
+
+    text = xs.config_path("train/ppo_baseline.toml").read_text()
+    base = str(xs.config_path("paper.toml"))
+    text = text.replace('base = "../paper.toml"', f"base = {base!r}")
+    text = re.sub(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
+    assert f"{key} = {value}" in text
+    (tmp_path / "t.toml").write_text(text)
+    with pytest.raises(ValueError) as e:
+        train(tmp_path / "t.toml", out_dir=tmp_path / "run", total_timesteps=64)  # if not refused: brief
+    assert str(e.value) == f"{tmp_path / 't.toml'}: [{table}] {key}: expected {words}"
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    "key, value, words",
+    [
+        ("gamma", "2", "a number from 0 to 1, got 2"),
+        ("num_env_runners", "-1", "a whole number from 0 to 4096, got -1"),
+        ("net_arch", "[64, 0]", "a list of layer widths, whole numbers >= 1, got [64, 0]"),
+        ("total_timesteps", "0", "a whole number >= 1, got 0"),
+    ],
+)
+def test_a_bad_rllib_number_is_named(key, value, words, tmp_path):
+    from baselines.rllib_train import load_rllib_config
+
+    text = re.sub(rf"(?m)^{key} = .*$", f"{key} = {value}", xs.config_path("train/rllib_ppo.toml").read_text())
+    assert f"{key} = {value}" in text
+    (tmp_path / "r.toml").write_text(text)
+    table = "train" if key == "total_timesteps" else "rllib"
+    with pytest.raises(ValueError, match=re.escape(f"[{table}] {key}: expected {words}")):
+        load_rllib_config(tmp_path / "r.toml")
+
+
+def test_a_training_seed_beyond_32_bits_is_named():
+    r = cli("train", str(xs.config_path("train/ppo_baseline.toml")), "--seed", str(2**32), "--timesteps", "64")
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().endswith(f"seed: expected a whole number from 0 to 4294967295, got {2**32}"), r.stderr
 
 
 def test_a_config_path_of_another_type_is_named():

@@ -311,8 +311,12 @@ def test_ctrl_c_stops_a_study_and_keeps_the_model_so_far(tmp_path):
 @pytest.mark.parametrize(
     "ppo, train, message",
     [
-        ("", "torch_threads = 0\n", "[train] torch_threads: expected an integer >= 1, got 0"),
-        ('algorithm = "RecurrentPPO"\nlstm_hidden_size = -3\n', "", "[ppo] lstm_hidden_size: expected an integer >= 1"),
+        ("", "torch_threads = 0\n", "[train] torch_threads: expected a whole number >= 1, got 0"),
+        (
+            'algorithm = "RecurrentPPO"\nlstm_hidden_size = -3\n',
+            "",
+            "[ppo] lstm_hidden_size: expected a whole number >= 1",
+        ),
     ],
 )
 def test_bad_threads_and_lstm_sizes_are_named(tmp_path, ppo, train, message):
