@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import re
 import time
 from pathlib import Path
@@ -40,7 +41,7 @@ import numpy as np
 import tomllib
 
 from baselines.run_folder import held
-from baselines.train import read_tables
+from baselines.train import NUMBER_RULES, load_training_config, number_error, read_tables
 
 STUDY_KEYS = {"budget", "seeds", "eval_every", "eval_episodes", "eval_seed", "out_dir"}
 ARM_KEYS = {"name", "config", "env", "vec", "ppo", "train", "distribution"}
@@ -49,9 +50,21 @@ CURVE_COLUMNS = ["arm", "seed", "agent_steps", "wall_seconds", "miss_rate", "mea
 REFERENCES = ("greedy", "oracle")
 
 
-def _whole(path: Path, key: str, value: Any, low: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ValueError(f"{path}: [study] {key}: expected an integer >= {low}, got {value!r}")
+#: The [study] numbers, as :data:`baselines.train.NUMBER_RULES` (the budget and the seeds
+#: are a training run's).
+STUDY_RULES = {
+    "budget": NUMBER_RULES[("train", "total_timesteps")],
+    "eval_every": (True, 1, math.inf, True),
+    "eval_episodes": (True, 1, math.inf, True),
+    "eval_seed": (True, 0, 2**64 - 1, True),
+    "seeds": NUMBER_RULES[("train", "seed")],
+}
+
+
+def _whole(path: Path, key: str, value: Any) -> int:
+    problem = number_error(value, STUDY_RULES[key])
+    if problem:
+        raise ValueError(f"{path}: [study] {key}: {problem}")
     return value
 
 
@@ -67,14 +80,14 @@ def load_study(path: str | Path) -> dict[str, Any]:
         "budget": _whole(path, "budget", study.get("budget", 4_000_000)),
         "eval_every": _whole(path, "eval_every", study.get("eval_every", 1_000_000)),
         "eval_episodes": _whole(path, "eval_episodes", study.get("eval_episodes", 10)),
-        "eval_seed": _whole(path, "eval_seed", study.get("eval_seed", 1000), low=0),
+        "eval_seed": _whole(path, "eval_seed", study.get("eval_seed", 1000)),
         "out_dir": Path(study.get("out_dir", "runs/study")),
         "path": path,
     }
     seeds = study.get("seeds", [0, 1, 2])
     if not isinstance(seeds, list) or not seeds:
         raise ValueError(f"{path}: [study] seeds: expected a list of training seeds, got {seeds!r}")
-    out["seeds"] = [_whole(path, "seeds", s, low=0) for s in seeds]
+    out["seeds"] = [_whole(path, "seeds", s) for s in seeds]
     arms = doc.get("arm", [])
     if not isinstance(arms, list) or not arms:
         raise ValueError(f"{path}: expected at least one [[arm]] table")
@@ -94,6 +107,13 @@ def load_study(path: str | Path) -> dict[str, Any]:
             raise ValueError(f"{path}: [[arm]] {arm['name']!r}: config {arm['config']!r}: no such file ({config})")
         arm["config"] = config
     out["arms"] = arms
+    for arm in arms:
+        # Each arm's training config with its tables laid over it, checked now rather
+        # than when its first run starts, after the arms before it have trained.
+        try:
+            load_training_config(arm["config"], arm_overrides(out, arm))
+        except ValueError as e:
+            raise ValueError(f"{path}: [[arm]] {arm['name']!r}: {e}") from None
     return out
 
 

@@ -258,11 +258,18 @@ def test_a_finished_run_is_kept_and_a_folder_has_one_writer_at_a_time(tmp_path):
         ('[[arm]]\nname = "A"\nconfig = "base.toml"\n[[arm]]\nname = "A"\nconfig = "base.toml"\n', "used twice"),
         ('[[arm]]\nname = "A"\nconfig = "base.toml"\nppo = { algorithm = "SAC" }\n', "algorithm = 'SAC'"),
         ('[[arm]]\nname = "A"\nconfig = "base.toml"\nlearning = 1\n', "unknown keys ['learning']"),
+        # Checked as the study is read, before any arm trains.
+        (
+            '[[arm]]\nname = "A"\nconfig = "base.toml"\n'
+            '[[arm]]\nname = "B"\nconfig = "base.toml"\nppo = { gamma = 2 }\n',
+            "[[arm]] 'B': ",  # then the training file's path and "[ppo] gamma: expected ..."
+        ),
     ],
 )
 def test_bad_study_files_are_named(tmp_path, arms, message):
     r = cli("study", _study(tmp_path, arms), check=False)
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
+    assert not list(tmp_path.glob("**/model.zip")), "nothing trained"
 
 
 def test_ctrl_c_stops_a_study_and_keeps_the_model_so_far(tmp_path):
