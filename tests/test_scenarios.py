@@ -139,10 +139,16 @@ def test_bad_scenario_input_names_the_file_line_or_key(tmp_path, capsys):
     row = "." * 33
     bad_map = write(tmp_path, "bad.txt", "\n".join([row] * 5 + ["." * 10 + "x" + "." * 22] + [row] * 27) + "\n")
     walls = write(tmp_path, "walls.txt", "\n".join(["#" * 33] * 33) + "\n")
+    png = tmp_path / "building.png"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
     cases = [
         (f'[map]\nfile = "{bad_map}"', "row 6 column 11"),
         (f'[map]\nfile = "{walls}"', "no free cell"),
         ('[map]\nfile = "nowhere.txt"', "nowhere.txt"),
+        # An image given for the text grid, a folder, and a device that never ends.
+        (f'[map]\nfile = "{png}"', f"map `{png}`: not text (not UTF-8); expected a text file of rows"),
+        (f'[map]\nfile = "{tmp_path}"', f"map `{tmp_path}`: not a file; expected a text file"),
+        ('[beacons]\nfile = "/dev/zero"', "beacons file `/dev/zero`: not a file; expected a text file of lines"),
         ("[beacons]\nplaced = [{ x = 0, y = 40, strength = 1.0 }]", "beacons.placed[0]"),
         ("[wind]\nspeed = 0.95", "wind.speed"),
         ("[wind]\nspeed = 0.1\nspeeed = 2", "did you mean `wind.speed`"),

@@ -232,12 +232,28 @@ pub fn resolve_files(table: &mut toml::Table, config_dir: &Path) {
     }
 }
 
+/// The text of a file a scenario table names (`what`, holding `holds`). Only a regular
+/// file is read: a device such as /dev/zero would be read forever, and a folder or a
+/// binary file (an image given for a text map) is named with what was expected.
+fn read_text_file(path: &str, what: &str, holds: &str) -> Result<String> {
+    let not_text = |why: &str| Error::config(format!("{what} `{path}`: {why}; expected a text file of {holds}"));
+    match std::fs::metadata(path) {
+        Ok(m) if !m.is_file() => return Err(not_text("not a file")),
+        Err(e) => return Err(Error::io(path, e)),
+        Ok(_) => {}
+    }
+    std::fs::read_to_string(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::InvalidData => not_text("not text (not UTF-8)"),
+        _ => Error::io(path, e),
+    })
+}
+
 /// Read the files the scenario tables name into the tables themselves, so that the
 /// config (and every record of it, such as a trained model's env.toml) is self-contained.
 pub fn load_files(map: Option<&mut MapConfig>, beacons: Option<&mut BeaconsConfig>) -> Result<()> {
     if let Some(m) = map {
         if !m.file.is_empty() && m.rows.is_empty() {
-            let text = std::fs::read_to_string(&m.file).map_err(|e| Error::io(&m.file, e))?;
+            let text = read_text_file(&m.file, "map", "rows of `.`, `#` and `S`")?;
             m.rows = text
                 .lines()
                 .map(|l| l.trim_end().to_string())
@@ -250,7 +266,7 @@ pub fn load_files(map: Option<&mut MapConfig>, beacons: Option<&mut BeaconsConfi
     }
     if let Some(b) = beacons {
         if !b.file.is_empty() {
-            let text = std::fs::read_to_string(&b.file).map_err(|e| Error::io(&b.file, e))?;
+            let text = read_text_file(&b.file, "beacons file", "lines of x,y,strength,start,end")?;
             let mut from_file = Vec::new();
             for (k, line) in text.lines().enumerate() {
                 let line = line.trim();
