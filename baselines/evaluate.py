@@ -7,6 +7,7 @@ from typing import Any
 
 from baselines.saving import write_csv
 from xsycon_env import config_path
+from xsycon_env.figures import command_line
 from xsycon_env.stats import mean_ci
 
 #: Reported metrics, in table order, with their units. The Markdown table uses the same
@@ -211,19 +212,11 @@ def evaluate_cli(args: Any) -> int:
         overrides=parse_set(args.set),
         out=args.out,
         turns=args.turns,
-        command=cli_command(),
+        command=command_line(),
     )
     print(markdown(summary))
     print(f"wrote {Path(args.out).with_suffix('.csv')} and {Path(args.out).with_suffix('.md')}")
     return 0
-
-
-def cli_command() -> str:
-    """This process's ``xsycon ...`` command line, for the tables and figures it writes."""
-    import shlex
-    import sys
-
-    return "xsycon " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
 def grid_cli(args: Any) -> int:
@@ -241,7 +234,7 @@ def grid_cli(args: Any) -> int:
     rows = read_grid(path)
     # The oracle last: it is the ceiling the others are read against.
     others = sorted((p for p in dict.fromkeys(r["policy"] for r in rows) if p != "greedy"), key=lambda p: p == "oracle")
-    command = cli_command()
+    command = command_line()
     text = summary_markdown(rows, others) if others else "greedy only: nothing to compare\n"
     if "oracle" in others:
         local = [p for p in ["greedy", *others] if p != "oracle"]

@@ -40,6 +40,9 @@ def test_figures_are_valid_pngs_with_the_right_data(small_sweep, tmp_path):
         with Image.open(p) as im:
             im.verify()
             assert im.format == "PNG"
+        with Image.open(p) as im:
+            # The command that made it, printed at its foot and kept in the PNG's text.
+            assert im.text["Description"] == f"made by: xsycon figures {small_sweep} --out {tmp_path}"
         assert p.with_suffix(".csv").exists()
     runs = read_runs(small_sweep)
     # The numbers behind the heat map are the means of the runs they name.
@@ -90,6 +93,16 @@ def test_snapshot_draws_the_world_of_that_tick(tmp_path):
         pa, pb, pc = (np.asarray(i.convert("RGB")) for i in (ia, ib, ic))
     assert pa.shape == pb.shape and (pa == pb).all()
     assert pa.shape != pc.shape or (pa != pc).any()
+
+
+def test_a_snapshot_from_the_cli_names_its_command(tmp_path, monkeypatch, capsys):
+    from xsycon_env import cli
+
+    argv = ["snapshot", "--tick", "20", "--seed", "3", "--out", str(tmp_path / "w.png")]
+    monkeypatch.setattr("sys.argv", ["xsycon", *argv])
+    assert cli.main(argv) == 0
+    with Image.open(tmp_path / "w.png") as im:
+        assert im.text["Description"] == "made by: xsycon " + " ".join(argv)
 
 
 def test_report_and_beacon_pairs(small_sweep):

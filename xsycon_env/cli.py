@@ -284,7 +284,12 @@ def cmd_snapshot(args: argparse.Namespace) -> int:
     from xsycon_env.figures import snapshot
 
     title = Path(args.config).stem if args.config else "paper defaults"
-    path = snapshot(_config(args.config, args.set), args.tick, args.out, seed=args.seed, title=f"{title}:")
+    from xsycon_env.figures import command_line
+
+    made_by = command_line()
+    path = snapshot(
+        _config(args.config, args.set), args.tick, args.out, seed=args.seed, title=f"{title}:", made_by=made_by
+    )
     print(f"wrote {path}")
     return 0
 

@@ -73,6 +73,23 @@ def _plt():
     return plt
 
 
+def command_line() -> str:
+    """This process's ``xsycon ...`` command line, for the figures and tables it writes."""
+    import shlex
+    import sys
+
+    return "xsycon " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def _made_by(fig: Any, made_by: str) -> dict[str, Any]:
+    """The command that made the figure, in small grey type at its foot; returned as the
+    savefig keywords that also put it in the PNG's Description."""
+    if not made_by:
+        return {}
+    fig.text(0.01, -0.02, f"made by: {made_by}", fontsize=6, color="gray", va="top")
+    return {"metadata": {"Description": f"made by: {made_by}"}}
+
+
 def save_figure(fig: Any, path: str | os.PathLike[str], **savefig_kwargs: Any) -> Path:
     """``fig.savefig(path, **savefig_kwargs)``, then the figure is closed. A write that
     fails on a full disk raises an OSError without a file name; it is raised again
@@ -89,7 +106,7 @@ def save_figure(fig: Any, path: str | os.PathLike[str], **savefig_kwargs: Any) -
     return path
 
 
-def miss_vs_kappa(ours, ref, out: Path) -> Path:
+def miss_vs_kappa(ours, ref, out: Path, made_by: str = "") -> Path:
     """F1: miss rate against kappa at the baseline slice (C 25, hazard 0.15, p_new_de 0.03)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -111,9 +128,19 @@ def miss_vs_kappa(ours, ref, out: Path) -> Path:
         ylabel="miss rate (missed / spawned)",
         title="Miss rate vs kappa (C = 25, hazard 0.15, p_new_de 0.03)",
     )
-    ax.legend(title="mean, 95% CI over seeds")
+    if data:
+        ax.legend(title="mean, 95% CI over seeds")
+    else:
+        # A sweep of other settings: say so on the figure, rather than draw empty axes.
+        ax.text(0.5, 0.5, "no runs of this sweep at this slice", transform=ax.transAxes, ha="center")
     ax.grid(alpha=0.3)
-    return _save(fig, out / "miss_rate_vs_kappa.png", data, ["source", "kappa", "runs", "miss_rate_mean", "ci95"])
+    return _save(
+        fig,
+        out / "miss_rate_vs_kappa.png",
+        data,
+        ["source", "kappa", "runs", "miss_rate_mean", "ci95"],
+        made_by=made_by,
+    )
 
 
 def _grid(runs, value_fn, cs, ps, **where) -> np.ndarray:
@@ -126,7 +153,7 @@ def _grid(runs, value_fn, cs, ps, **where) -> np.ndarray:
     return z
 
 
-def miss_heatmap(ours, ref, out: Path, kappa: float = 1.2, hazard: float = 0.15) -> Path:
+def miss_heatmap(ours, ref, out: Path, kappa: float = 1.2, hazard: float = 0.15, made_by: str = "") -> Path:
     """Mean miss rate over (C, p_new_de) at one hazard and kappa; the reference beside it."""
     plt = _plt()
     cs, ps = values_of(ours, "num_carriers"), values_of(ours, "p_new_de")
@@ -159,10 +186,10 @@ def miss_heatmap(ours, ref, out: Path, kappa: float = 1.2, hazard: float = 0.15)
     fig.suptitle(f"Mean miss rate over (C, p_new_de), hazard {hazard}, kappa {kappa}")
     fig.tight_layout()
     name = f"miss_rate_heatmap_kappa{kappa:g}.png"
-    return _save(fig, out / name, data, ["source", "num_carriers", "p_new_de", "miss_rate_mean"])
+    return _save(fig, out / name, data, ["source", "num_carriers", "p_new_de", "miss_rate_mean"], made_by=made_by)
 
 
-def throughput_vs_arrival(ours, ref, out: Path, kappa: float = 1.2, hazard: float = 0.15) -> Path:
+def throughput_vs_arrival(ours, ref, out: Path, kappa: float = 1.2, hazard: float = 0.15, made_by: str = "") -> Path:
     """F2/F3: throughput against arrival rate, one line per carrier count."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
@@ -204,10 +231,11 @@ def throughput_vs_arrival(ours, ref, out: Path, kappa: float = 1.2, hazard: floa
         out / f"throughput_vs_arrival_kappa{kappa:g}.png",
         data,
         ["source", "num_carriers", "p_new_de", "throughput_mean", "ci95"],
+        made_by=made_by,
     )
 
 
-def energy_vs_miss(ours, ref, out: Path) -> Path:
+def energy_vs_miss(ours, ref, out: Path, made_by: str = "") -> Path:
     """Energy per task against miss rate over all runs (hexbin); the reference beside it."""
     plt = _plt()
     panels = [("ours", ours)] + ([("reference (NetLogo)", ref)] if ref is not None else [])
@@ -241,10 +269,10 @@ def energy_vs_miss(ours, ref, out: Path) -> Path:
         hb.set_norm(LogNorm(vmin=1, vmax=top))
     fig.colorbar(bins[-1], ax=axes[0].tolist(), label="runs per cell (one scale for all panels)")
     fig.suptitle("Energy per task vs miss rate, all runs")
-    return _save(fig, out / "energy_vs_miss_hexbin.png", data, ["source", "runs", "pearson_r"])
+    return _save(fig, out / "energy_vs_miss_hexbin.png", data, ["source", "runs", "pearson_r"], made_by=made_by)
 
 
-def phase_stability(ours, ref, out: Path, kappa: float = 1.2) -> Path:
+def phase_stability(ours, ref, out: Path, kappa: float = 1.2, made_by: str = "") -> Path:
     """F4: share of seeds with miss rate < 0.15 over (C, p_new_de), one panel per hazard."""
     plt = _plt()
     hs, cs, ps = values_of(ours, "hazard"), values_of(ours, "num_carriers"), values_of(ours, "p_new_de")
@@ -279,10 +307,11 @@ def phase_stability(ours, ref, out: Path, kappa: float = 1.2) -> Path:
         out / f"phase_stability_kappa{kappa:g}.png",
         data,
         ["source", "hazard", "num_carriers", "p_new_de", "stable_share"],
+        made_by=made_by,
     )
 
 
-def entropy_histogram(ours, ref, out: Path) -> Path:
+def entropy_histogram(ours, ref, out: Path, made_by: str = "") -> Path:
     """Coverage entropy over all runs, with the ln 256 bound."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -309,12 +338,12 @@ def entropy_histogram(ours, ref, out: Path) -> Path:
     )
     # The runs pile up just below ln 256, on the right: keep the legend out of their way.
     ax.legend(loc="upper left", fontsize=8)
-    return _save(fig, out / "coverage_entropy_hist.png", data, ["source", "runs", "mean", "max"])
+    return _save(fig, out / "coverage_entropy_hist.png", data, ["source", "runs", "mean", "max"], made_by=made_by)
 
 
-def _save(fig, path: Path, data: list[list[Any]], header: list[str]) -> Path:
+def _save(fig, path: Path, data: list[list[Any]], header: list[str], made_by: str = "") -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    save_figure(fig, path, dpi=120, bbox_inches="tight")
+    save_figure(fig, path, dpi=120, bbox_inches="tight", **_made_by(fig, made_by))
     _write_data(path.with_suffix(".csv"), header, data)
     return path
 
@@ -330,22 +359,23 @@ def make_figures(
     ours = read_runs(runs_csv)
     ref = read_runs(reference) if reference else None
     out = Path(out_dir)
+    by = f"xsycon figures {runs_csv} --out {out_dir}" + (f" --reference {reference}" if reference else "")
     jobs = [
-        lambda: miss_vs_kappa(ours, ref, out),
-        lambda: miss_heatmap(ours, ref, out),
-        lambda: throughput_vs_arrival(ours, ref, out),
-        lambda: energy_vs_miss(ours, ref, out),
-        lambda: phase_stability(ours, ref, out),
-        lambda: entropy_histogram(ours, ref, out),
+        lambda: miss_vs_kappa(ours, ref, out, made_by=by),
+        lambda: miss_heatmap(ours, ref, out, made_by=by),
+        lambda: throughput_vs_arrival(ours, ref, out, made_by=by),
+        lambda: energy_vs_miss(ours, ref, out, made_by=by),
+        lambda: phase_stability(ours, ref, out, made_by=by),
+        lambda: entropy_histogram(ours, ref, out, made_by=by),
     ]
     if ref is not None:
         # The reference table has no runs at kappa 1.2; compare at the kappas it has.
         for k in values_of(ref, "kappa"):
             if select(ours, kappa=k).any() and not np.isclose(k, 1.2):
                 jobs += [
-                    lambda k=k: miss_heatmap(ours, ref, out, kappa=k),
-                    lambda k=k: throughput_vs_arrival(ours, ref, out, kappa=k),
-                    lambda k=k: phase_stability(ours, ref, out, kappa=k),
+                    lambda k=k: miss_heatmap(ours, ref, out, kappa=k, made_by=by),
+                    lambda k=k: throughput_vs_arrival(ours, ref, out, kappa=k, made_by=by),
+                    lambda k=k: phase_stability(ours, ref, out, kappa=k, made_by=by),
                 ]
     paths = []
     with tqdm(total=len(jobs), desc="figures", unit="figure") as bar:
@@ -355,8 +385,16 @@ def make_figures(
     return paths
 
 
-def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1, title: str | None = None) -> Path:
-    """The world at ``tick``: phi_de heat, blocked cells, carriers, demands by state, and
+def snapshot(
+    config: Any,
+    tick: int,
+    out: str | os.PathLike[str],
+    seed: int = 1,
+    title: str | None = None,
+    made_by: str = "",
+) -> Path:
+    """The world at ``tick`` (``made_by``: the command, printed at the foot): phi_de heat,
+    blocked cells, carriers, demands by state, and
     what the scenario rules add (docs/scenarios.md): walls, wind arrows, placed beacons,
     failed carriers, charging stations, carriers' charge, the arrival intensity."""
     from xsycon_env import Simulation
@@ -474,5 +512,5 @@ def snapshot(config: Any, tick: int, out: str | os.PathLike[str], seed: int = 1,
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=7, framealpha=0.8)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    save_figure(fig, out, dpi=120, bbox_inches="tight")
+    save_figure(fig, out, dpi=120, bbox_inches="tight", **_made_by(fig, made_by))
     return out

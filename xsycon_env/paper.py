@@ -132,7 +132,7 @@ def report(runs_csv: str | os.PathLike[str], reference: str | os.PathLike[str] |
     f1r = f1_misses_rise_with_kappa(ref) if ref is not None else {}
     for k, v in f1_misses_rise_with_kappa(ours).items():
         r = f1r.get(k, float("nan"))
-        lines.append(f"| {k:g} | {v:.4f} | {_ref(r)} |")
+        lines.append(f"| {k:g} | {_cell(v)} | {_ref(r)} |")
     for kappa in [1.2] + ([1.6] if ref is not None else []):
         lines += [
             "",
