@@ -64,17 +64,14 @@ NUMBER_RULES: dict[tuple[str, str], tuple[bool, float, float, bool]] = {
 def number_error(value: Any, rule: tuple[bool, float, float, bool]) -> str | None:
     """What is wrong with ``value`` under ``rule`` (:data:`NUMBER_RULES`), or None."""
     integer, lo, hi, lo_included = rule
-    kind = "a whole number" if integer else "a number"
-    if math.isinf(hi):
-        bound = f">= {lo}" if lo_included else f"> {lo}"
-    else:
-        bound = f"from {lo} to {hi}" if lo_included else f"in ({lo}, {hi}]"
     ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
-    if isinstance(value, bool) or not ok_type or not math.isfinite(value):
-        return f"expected {kind} {bound}, got {value!r}"
-    if value < lo or value > hi or (value == lo and not lo_included):
-        return f"expected {kind} {bound}, got {value!r}"
-    return None
+    # A bool is an int to Python, and a TOML nan or inf is a float.
+    if not isinstance(value, bool) and ok_type and math.isfinite(value):
+        if (lo <= value if lo_included else lo < value) and value <= hi:
+            return None
+    low = f">= {lo}" if lo_included else f"> {lo}"
+    bound = low if math.isinf(hi) else (f"from {lo} to {hi}" if lo_included else f"{low} and <= {hi}")
+    return f"expected {'a whole number' if integer else 'a number'} {bound}, got {value!r}"
 
 
 def check_numbers(path: Path, cfg: dict[str, Any], rules: dict[tuple[str, str], tuple[bool, float, float, bool]]):
