@@ -281,15 +281,11 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_snapshot(args: argparse.Namespace) -> int:
-    from xsycon_env.figures import snapshot
+    from xsycon_env.figures import command_line, snapshot
 
     title = Path(args.config).stem if args.config else "paper defaults"
-    from xsycon_env.figures import command_line
-
-    made_by = command_line()
-    path = snapshot(
-        _config(args.config, args.set), args.tick, args.out, seed=args.seed, title=f"{title}:", made_by=made_by
-    )
+    cfg = _config(args.config, args.set)
+    path = snapshot(cfg, args.tick, args.out, seed=args.seed, title=f"{title}:", made_by=command_line())
     print(f"wrote {path}")
     return 0
 
