@@ -171,10 +171,15 @@ def test_saving_the_frame_and_the_metrics(browser):
     click(browser, "step")
     click(browser, "save-csv")
     click(browser, "save-png")
+
+    def saved() -> list[str]:
+        # Chromium writes a download as NAME.crdownload and renames it when it is whole.
+        return sorted(p.name for p in browser.downloads.glob("*") if p.suffix != ".crdownload")
+
     deadline = time.time() + 10
-    while time.time() < deadline and len(list(browser.downloads.glob("*"))) < 2:
+    while time.time() < deadline and not ("xsycon_metrics.csv" in saved() and any(n.endswith(".png") for n in saved())):
         time.sleep(0.1)
-    names = sorted(p.name for p in browser.downloads.glob("*"))
+    names = saved()
     assert "xsycon_metrics.csv" in names and any(n.endswith(".png") for n in names), names
     lines = (browser.downloads / "xsycon_metrics.csv").read_text().splitlines()
     assert lines[0] == "tick,miss_rate,mean_latency,service_throughput,coverage_entropy" and len(lines) >= 2
