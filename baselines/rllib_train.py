@@ -17,12 +17,13 @@ return and the SPEC metrics of the episodes that ended) and ``learning_curve.png
 from __future__ import annotations
 
 import csv
-import math
 import os
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from baselines.train import NUMBER_RULES, check_net_arch, check_numbers, number, read_tables, whole
 
 RLLIB_KEYS = {
     "address",
@@ -39,19 +40,18 @@ RLLIB_KEYS = {
     "net_arch",
     "env",
 }
-#: What each number of [rllib] must be, as :data:`baselines.train.NUMBER_RULES` (whole
-#: number?, lowest, highest, lowest allowed itself?).
-RLLIB_NUMBER_RULES: dict[tuple[str, str], tuple[bool, float, float, bool]] = {
-    ("rllib", "num_env_runners"): (True, 0, 4096, True),
-    ("rllib", "num_envs_per_env_runner"): (True, 1, 4096, True),
-    ("rllib", "rollout_fragment_length"): (True, 1, math.inf, True),
-    ("rllib", "train_batch_size"): (True, 1, math.inf, True),
-    ("rllib", "minibatch_size"): (True, 1, math.inf, True),
-    ("rllib", "num_epochs"): (True, 1, math.inf, True),
-    ("rllib", "lr"): (False, 0, math.inf, False),
-    ("rllib", "gamma"): (False, 0, 1, True),
-    ("rllib", "lambda_"): (False, 0, 1, True),
-    ("rllib", "entropy_coeff"): (False, 0, math.inf, True),
+#: What each number of [rllib] must be, as :data:`baselines.train.NUMBER_RULES`.
+RLLIB_NUMBER_RULES = {
+    ("rllib", "num_env_runners"): whole(0, 4096),
+    ("rllib", "num_envs_per_env_runner"): whole(1, 4096),
+    ("rllib", "rollout_fragment_length"): whole(1),
+    ("rllib", "train_batch_size"): whole(1),
+    ("rllib", "minibatch_size"): whole(1),
+    ("rllib", "num_epochs"): whole(1),
+    ("rllib", "lr"): number(0, above=True),
+    ("rllib", "gamma"): number(0, 1),
+    ("rllib", "lambda_"): number(0, 1),
+    ("rllib", "entropy_coeff"): number(0),
 }
 
 #: How RLlib reaches the env: ``native`` (xsycon_env.rllib_env, RLlib's MultiAgentEnv over the
@@ -83,8 +83,6 @@ def log_spec_metrics(*, episode: Any, metrics_logger: Any = None, **_: Any) -> N
 
 def load_rllib_config(path: str | Path) -> dict[str, Any]:
     """Read an RLlib training TOML: [env] (base config + overrides), [rllib], [train]."""
-    from baselines.train import NUMBER_RULES, check_net_arch, check_numbers, read_tables
-
     path = Path(path)
     cfg = read_tables(path, {"env", "rllib", "train"})
     bad = set(cfg.get("rllib", {})) - RLLIB_KEYS

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import re
 import time
 from pathlib import Path
@@ -41,7 +40,7 @@ import numpy as np
 import tomllib
 
 from baselines.run_folder import held
-from baselines.train import NUMBER_RULES, load_training_config, number_error, read_tables
+from baselines.train import NUMBER_RULES, load_training_config, number_error, read_tables, whole
 
 STUDY_KEYS = {"budget", "seeds", "eval_every", "eval_episodes", "eval_seed", "out_dir"}
 ARM_KEYS = {"name", "config", "env", "vec", "ppo", "train", "distribution"}
@@ -54,9 +53,9 @@ REFERENCES = ("greedy", "oracle")
 #: are a training run's).
 STUDY_RULES = {
     "budget": NUMBER_RULES[("train", "total_timesteps")],
-    "eval_every": (True, 1, math.inf, True),
-    "eval_episodes": (True, 1, math.inf, True),
-    "eval_seed": (True, 0, 2**64 - 1, True),
+    "eval_every": whole(1),
+    "eval_episodes": whole(1),
+    "eval_seed": NUMBER_RULES[("vec", "seed")],
     "seeds": NUMBER_RULES[("train", "seed")],
 }
 

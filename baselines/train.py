@@ -6,7 +6,7 @@ import math
 import shutil
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import tomllib
 
@@ -35,46 +35,64 @@ ALGORITHMS = ("PPO", "RecurrentPPO", "MAPPO")
 #: Policy keyword arguments a training config may set in [ppo], besides net_arch.
 POLICY_KEYS = {"lstm_hidden_size"}
 
+
+class NumberRule(NamedTuple):
+    """What a number of a config must be: a whole number or any, from ``lo`` (itself
+    allowed unless ``above``) to ``hi``."""
+
+    integer: bool
+    lo: float
+    hi: float = math.inf
+    above: bool = False
+
+
+def whole(lo: int, hi: float = math.inf) -> NumberRule:
+    return NumberRule(True, lo, hi)
+
+
+def number(lo: float, hi: float = math.inf, above: bool = False) -> NumberRule:
+    return NumberRule(False, lo, hi, above)
+
+
 #: What each number of a training config must be, checked as the file is read, so that a
 #: bad one is named in one line before any folder is made (SB3 and torch would fail later
-#: with an assertion or a message that names no key, or train on, as with gamma = 1.5):
-#: (table, key) -> (whole number?, lowest, highest, lowest allowed itself?).
-NUMBER_RULES: dict[tuple[str, str], tuple[bool, float, float, bool]] = {
-    ("ppo", "learning_rate"): (False, 0, math.inf, False),
-    ("ppo", "n_steps"): (True, 1, math.inf, True),
-    ("ppo", "batch_size"): (True, 2, math.inf, True),  # SB3: "must be greater than 1"
-    ("ppo", "n_epochs"): (True, 1, math.inf, True),
-    ("ppo", "gamma"): (False, 0, 1, True),
-    ("ppo", "gae_lambda"): (False, 0, 1, True),
-    ("ppo", "clip_range"): (False, 0, math.inf, False),
-    ("ppo", "ent_coef"): (False, 0, math.inf, True),
-    ("ppo", "vf_coef"): (False, 0, math.inf, True),
-    ("ppo", "max_grad_norm"): (False, 0, math.inf, False),
-    ("ppo", "lstm_hidden_size"): (True, 1, math.inf, True),
-    ("vec", "num_worlds"): (True, 1, 2**32 - 1, True),
-    ("vec", "threads"): (True, 0, 4096, True),
-    ("vec", "seed"): (True, 0, 2**64 - 1, True),
-    ("train", "total_timesteps"): (True, 1, math.inf, True),
-    ("train", "checkpoint_every"): (True, 0, math.inf, True),  # 0: no checkpoints
-    ("train", "seed"): (True, 0, 2**32 - 1, True),  # SB3 and RLlib seed numpy with it
-    ("train", "torch_threads"): (True, 1, math.inf, True),
+#: with an assertion or a message that names no key, or train on, as with gamma = 1.5).
+NUMBER_RULES: dict[tuple[str, str], NumberRule] = {
+    ("ppo", "learning_rate"): number(0, above=True),
+    ("ppo", "n_steps"): whole(1),
+    ("ppo", "batch_size"): whole(2),  # SB3: "must be greater than 1"
+    ("ppo", "n_epochs"): whole(1),
+    ("ppo", "gamma"): number(0, 1),
+    ("ppo", "gae_lambda"): number(0, 1),
+    ("ppo", "clip_range"): number(0, above=True),
+    ("ppo", "ent_coef"): number(0),
+    ("ppo", "vf_coef"): number(0),
+    ("ppo", "max_grad_norm"): number(0, above=True),
+    ("ppo", "lstm_hidden_size"): whole(1),
+    ("vec", "num_worlds"): whole(1, 2**32 - 1),
+    ("vec", "threads"): whole(0, 4096),
+    ("vec", "seed"): whole(0, 2**64 - 1),
+    ("train", "total_timesteps"): whole(1),
+    ("train", "checkpoint_every"): whole(0),  # 0: no checkpoints
+    ("train", "seed"): whole(0, 2**32 - 1),  # SB3 and RLlib seed numpy with it
+    ("train", "torch_threads"): whole(1),
 }
 
 
-def number_error(value: Any, rule: tuple[bool, float, float, bool]) -> str | None:
-    """What is wrong with ``value`` under ``rule`` (:data:`NUMBER_RULES`), or None."""
-    integer, lo, hi, lo_included = rule
+def number_error(value: Any, rule: NumberRule) -> str | None:
+    """What is wrong with ``value`` under ``rule``, or None."""
+    integer, lo, hi, above = rule
     ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
     # A bool is an int to Python, and a TOML nan or inf is a float.
     if not isinstance(value, bool) and ok_type and math.isfinite(value):
-        if (lo <= value if lo_included else lo < value) and value <= hi:
+        if (lo < value if above else lo <= value) and value <= hi:
             return None
-    low = f">= {lo}" if lo_included else f"> {lo}"
-    bound = low if math.isinf(hi) else (f"from {lo} to {hi}" if lo_included else f"{low} and <= {hi}")
+    low = f"> {lo}" if above else f">= {lo}"
+    bound = low if math.isinf(hi) else (f"{low} and <= {hi}" if above else f"from {lo} to {hi}")
     return f"expected {'a whole number' if integer else 'a number'} {bound}, got {value!r}"
 
 
-def check_numbers(path: Path, cfg: dict[str, Any], rules: dict[tuple[str, str], tuple[bool, float, float, bool]]):
+def check_numbers(path: Path, cfg: dict[str, Any], rules: dict[tuple[str, str], NumberRule]) -> None:
     """Every number of ``cfg`` that ``rules`` names, checked (ValueError naming the key)."""
     for (table, key), rule in rules.items():
         if key in cfg.get(table, {}):

@@ -393,10 +393,10 @@ def snapshot(
     title: str | None = None,
     made_by: str = "",
 ) -> Path:
-    """The world at ``tick`` (``made_by``: the command, printed at the foot): phi_de heat,
-    blocked cells, carriers, demands by state, and
+    """The world at ``tick``: phi_de heat, blocked cells, carriers, demands by state, and
     what the scenario rules add (docs/scenarios.md): walls, wind arrows, placed beacons,
-    failed carriers, charging stations, carriers' charge, the arrival intensity."""
+    failed carriers, charging stations, carriers' charge, the arrival intensity; with
+    ``made_by``, the command that made it at its foot."""
     from xsycon_env import Simulation
     from xsycon_env.progress import step_with_bar
 
