@@ -58,6 +58,8 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["sweep", SWEEP, "--out", "x.csv", "--seeds", "0"], ["--seeds"]),
         (["sweep", SWEEP, "--out", "x.csv", "--seeds", "1000000000000"], ["more than one sweep may have"]),
         (["snapshot", "--tick", "-1", "--out", "a.png"], ["--tick"]),
+        # It used to draw the run's last tick, 5000, and say nothing.
+        (["snapshot", "--tick", str(10**20), "--out", "a.png"], [f"tick {10**20}", "max_ticks = 5000"]),
         (["eval", "--episodes", "0", "--policy", "greedy"], ["--episodes"]),
         (["eval", "--seed", "-1", "--policy", "greedy"], ["--seed"]),
         (["eval", "--grid", "nosuch.toml", "--policy", "random"], ["nosuch.toml"]),

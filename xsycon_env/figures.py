@@ -400,8 +400,14 @@ def snapshot(
     from xsycon_env import Simulation
     from xsycon_env.progress import step_with_bar
 
-    plt = _plt()
     sim = Simulation(config, seed=seed)
+    if tick > sim.config.max_ticks:
+        # Drawn at the run's last tick instead, the picture would not be the one asked for.
+        raise ValueError(
+            f"tick {tick}: the run ends at max_ticks = {sim.config.max_ticks}; expected a tick from 0 to "
+            f"{sim.config.max_ticks}, or a larger max_ticks"
+        )
+    plt = _plt()
     step_with_bar(sim, tick, desc="snapshot")
     phi, blocked, scen = sim.phi_de, sim.blocked, sim.scenario
     h, w = phi.shape
