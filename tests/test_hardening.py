@@ -137,8 +137,10 @@ def _interrupt(args: list[str], after: float, cwd: Path) -> tuple[subprocess.Com
 
 def test_ctrl_c_stops_a_long_run_promptly(tmp_path):
     # Four billion ticks without a quota: hours of work, stopped within seconds.
-    r, waited = _interrupt(["run", "--set", "de_quota=0", "--set", "max_ticks=4000000000"], 2.0, tmp_path)
+    args = ["run", "--set", "de_quota=0", "--set", "max_ticks=4000000000", "--events", "ev.csv"]
+    r, waited = _interrupt(args, 2.0, tmp_path)
     assert r.returncode == 130, r.stderr
+    assert not (tmp_path / "ev.csv").exists(), "no empty per-demand log is left"
     # Tolerance: the binding checks for Ctrl-C every ~50 ms; 5 s allows for a loaded machine.
     assert waited < 5.0, waited
     lines = r.stderr.strip().splitlines()

@@ -58,7 +58,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from xsycon_env.progress import step_with_bar
 
     cfg = _config(args.config, args.set)
-    events = None
+    events, logged = None, False
     if args.events:
         # Opened before the run, so that a path that cannot be written fails at once.
         Path(args.events).parent.mkdir(parents=True, exist_ok=True)
@@ -77,15 +77,19 @@ def cmd_run(args: argparse.Namespace) -> int:
                 for row in zip(*(ev[c].tolist() for c in cols)):
                     w.writerow(row)
                 events.close()
+                logged = True
             except OSError as e:
-                # A full disk: no half log is left behind, and the error names the file.
-                Path(args.events).unlink(missing_ok=True)
+                # A full disk: the error names the file.
                 raise OSError(e.errno, e.strerror, args.events) from e
             print(f"per-demand log: {args.events} ({len(ev['id'])} demands)")
     finally:
         if events is not None:
             with contextlib.suppress(OSError):  # closed above, or failed and reported
                 events.close()
+            if not logged:
+                # Stopped (Ctrl-C, a full disk) before the log was whole: no empty or half
+                # log is left behind.
+                Path(args.events).unlink(missing_ok=True)
     return 0
 
 
