@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from baselines.policies import BLOCKED, CARRIERS, CROWDED, PHI_DE, PHI_HZ
+from xsycon_env.files import refuse_special_file
 
 #: Behaviours (leaf labels), in label order.
 BEHAVIOURS = ("stay", "climb", "north", "east", "south", "west", "sidestep", "wander")
@@ -102,6 +103,7 @@ class DistilledPolicy:
 
     def __init__(self, path: str | Path, config: Any = None, seed: int | None = None) -> None:
         self.path = Path(path)
+        refuse_special_file(self.path, f"policy {self.path}", "a distilled rule .json from `xsycon distill`")
         try:
             doc = json.loads(self.path.read_text())
         except FileNotFoundError:

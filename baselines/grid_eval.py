@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
 
 from baselines.saving import write_csv
+from xsycon_env.files import read_toml
 from xsycon_env.stats import mean_ci
 
 #: The metrics written per episode.
@@ -34,11 +34,7 @@ def grid_settings(sweep: str | Path) -> tuple[Any, list[str], list[dict[str, Any
     from xsycon_env import load_config
 
     sweep = Path(sweep)
-    with open(sweep, "rb") as f:
-        try:
-            doc = tomllib.load(f)
-        except tomllib.TOMLDecodeError as e:
-            raise ValueError(f"{sweep}: not valid TOML: {e}") from None
+    doc = read_toml(sweep)
     table = doc.get("sweep")
     if not isinstance(table, dict) or not isinstance(table.get("grid"), dict) or not table["grid"]:
         raise ValueError(f"{sweep}: expected a [sweep.grid] table of keys and value lists")

@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from xsycon_env.files import refuse_special_file
+
 
 def _policy_module(path: Path) -> str:
     """The module of the policy class an SB3 model.zip was saved with ('' if unreadable)."""
@@ -30,6 +32,7 @@ class LearnedPolicy:
         self.path = Path(path)
         if not self.path.exists():
             raise FileNotFoundError(f"policy {self.path}: no such model file or checkpoint folder")
+        refuse_special_file(self.path, f"policy {self.path}", "a model.zip from `xsycon train` or an RLlib run folder")
         self.model = None
         self.module = None
         if self.path.is_dir():

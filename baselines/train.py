@@ -8,9 +8,8 @@ import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import tomllib
-
 from baselines.run_folder import training_folder
+from xsycon_env.files import read_toml
 
 PPO_KEYS = {
     "learning_rate",
@@ -121,11 +120,7 @@ def check_budget_and_seed(path: Path, total_timesteps: Any, seed: Any) -> None:
 
 def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
     """A training TOML as a dict, with only the given top-level tables allowed."""
-    with open(path, "rb") as f:
-        try:
-            cfg = tomllib.load(f)
-        except tomllib.TOMLDecodeError as e:
-            raise ValueError(f"{path}: not valid TOML: {e}") from None
+    cfg = read_toml(path)
     expected = ", ".join(f"[{t}]" for t in sorted(tables))
     # A table is a dict; an array of tables ([[arm]]) a list of them.
     keys = sorted(

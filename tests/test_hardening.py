@@ -87,10 +87,27 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         # A model config given where a training or study config belongs.
         (["train", str(xs.config_path("paper.toml"))], ["keys outside a table", "alpha", "under [env]"]),
         (["study", str(xs.config_path("paper.toml"))], ["keys outside a table", "[arm], [study]"]),
+        (["train", "bad.toml"], ["bad.toml: not valid TOML"]),
+        # An endless device where a file belongs is refused, not read forever (the
+        # timeout fails the test); zero.zip and zero.json are links to /dev/zero.
+        (["run", "/dev/zero"], ["/dev/zero: longer than 64 MiB; expected a TOML file"]),
+        (["sweep", "/dev/urandom", "--out", "x.csv"], ["/dev/urandom: longer than 64 MiB"]),
+        (["train", "/dev/zero"], ["/dev/zero: longer than 64 MiB"]),
+        (["study", "/dev/zero"], ["/dev/zero: longer than 64 MiB"]),
+        (["eval", "--grid", "/dev/zero", "--policy", "random"], ["/dev/zero: longer than 64 MiB"]),
+        (["validate", "--reference", "/dev/zero"], ["/dev/zero", "special file, not a file", "BehaviorSpace"]),
+        (["report", "/dev/zero"], ["/dev/zero", "special file, not a file", "sweep CSV"]),
+        (["figures", "runs.csv", "--out", "figs"], ["runs.csv", "special file, not a file"]),
+        (["eval", "--policy", "zero.zip"], ["policy zero.zip", "special file, not a file", "model.zip"]),
+        (["eval", "--policy", "zero.json"], ["policy zero.json", "special file, not a file", "distilled rule"]),
+        (["distill", "zero.zip", "--out", "r.json"], ["policy zero.zip", "special file, not a file"]),
     ],
 )
 def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
     (tmp_path / "header_only.csv").write_text(",".join(xs.sweep_columns(SWEEP)) + "\n")
+    (tmp_path / "bad.toml").write_text("[env\n")
+    for name in ("zero.zip", "zero.json", "runs.csv"):
+        (tmp_path / name).symlink_to("/dev/zero")
     os.mkfifo(tmp_path / "pipe.csv")
     r = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     lines = r.stderr.strip().splitlines()

@@ -304,10 +304,10 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 def cmd_train(args: argparse.Namespace) -> int:
     from xsycon_env import find_config
+    from xsycon_env.files import read_toml
 
     path = find_config(args.config)
-    with open(path, "rb") as f:
-        rllib = "rllib" in tomllib.load(f)
+    rllib = "rllib" in read_toml(path)
     if rllib:  # RLlib's multi-agent PPO (on a local Ray or a cluster)
         from baselines.rllib_train import train_rllib
 

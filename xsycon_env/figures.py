@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from xsycon_env.config import scenario_tables
+from xsycon_env.files import refuse_special_file
 from xsycon_env.stats import mean_ci
 
 BASELINE = {"num_carriers": 25, "hazard": 0.15, "p_new_de": 0.03}
@@ -22,6 +23,7 @@ LN256 = math.log(256)
 def read_runs(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """A sweep CSV (ours) or a BehaviorSpace table (the reference) as column arrays."""
     path = Path(path)
+    refuse_special_file(path, str(path), "a sweep CSV from `xsycon sweep` or a BehaviorSpace table")
     with open(path, newline="") as f:
         first = f.readline()
     if first.startswith('"BehaviorSpace'):

@@ -204,9 +204,15 @@ pub fn overrides_table<I: IntoIterator<Item = (String, toml::Value)>>(items: I) 
     table
 }
 
+/// The text of a TOML file, refused in one line naming it if it is not text or longer
+/// than [`crate::text_file::TEXT_FILE_LIMIT`] (what the Python side parses itself).
+pub fn read_toml_text(path: &Path) -> Result<String> {
+    crate::text_file::read_text(path, |why| Error::config(format!("{}: {why}; expected a TOML file", path.display())))
+}
+
 /// Read a TOML file into a table, with the file named in any error.
 pub fn read_toml(path: &Path) -> Result<toml::Table> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = read_toml_text(path)?;
     text.parse::<toml::Table>().map_err(|e| Error::config(format!("{}: {e}", path.display())))
 }
 

@@ -25,6 +25,7 @@ pub mod sensing;
 pub mod shuffle;
 pub mod sim;
 pub mod sweep;
+pub mod text_file;
 pub mod torus;
 
 pub use config::{Config, Diffusion, ObsScale, RunEnd, Turns};

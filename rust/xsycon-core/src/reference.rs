@@ -48,6 +48,9 @@ pub struct ReferenceRun {
 /// row per run (SPEC 11).
 pub fn read_behaviorspace(path: &Path) -> Result<Vec<ReferenceRun>> {
     let err = |m: String| Error::Table { path: path.display().to_string(), message: m };
+    if crate::text_file::is_special_file(path) {
+        return Err(err("a device or other special file, not a file; expected a BehaviorSpace CSV table".into()));
+    }
     let mut reader =
         csv::ReaderBuilder::new().has_headers(false).flexible(true).from_path(path).map_err(|e| err(e.to_string()))?;
     let mut header: Option<Vec<String>> = None;

@@ -233,7 +233,7 @@ pub fn resolve_files(table: &mut toml::Table, config_dir: &Path) {
 }
 
 /// The text of a file a scenario table names (`what`, holding `holds`). Only a regular
-/// file is read: a device such as /dev/zero would be read forever, and a folder or a
+/// file is read (a scenario's files sit beside its config), and a folder, a device or a
 /// binary file (an image given for a text map) is named with what was expected.
 fn read_text_file(path: &str, what: &str, holds: &str) -> Result<String> {
     let not_text = |why: &str| Error::config(format!("{what} `{path}`: {why}; expected a text file of {holds}"));
@@ -242,10 +242,7 @@ fn read_text_file(path: &str, what: &str, holds: &str) -> Result<String> {
         Err(e) => return Err(Error::io(path, e)),
         Ok(_) => {}
     }
-    std::fs::read_to_string(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::InvalidData => not_text("not text (not UTF-8)"),
-        _ => Error::io(path, e),
-    })
+    crate::text_file::read_text(Path::new(path), not_text)
 }
 
 /// Read the files the scenario tables name into the tables themselves, so that the

@@ -159,3 +159,10 @@ pub(crate) fn config_of(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Config> {
             .map_err(|_| PyTypeError::new_err(format!("config: expected an xsycon_env Config, got {}", type_name(o)))),
     }
 }
+
+/// The text of the TOML file at `path` (xsycon_env.config.read_toml parses it), refused
+/// in one line if it is not text or too long to be a config (such as /dev/zero).
+#[pyfunction]
+pub(crate) fn read_toml_text(py: Python<'_>, path: PathBuf) -> PyResult<String> {
+    crate::convert::detached(py, || xsycon_core::config::read_toml_text(&path)).map_err(to_py_err)
+}
