@@ -200,7 +200,7 @@ def evaluate(
 
 
 def evaluate_cli(args: Any) -> int:
-    from xsycon_env.cli import parse_set
+    from xsycon_env.config import parse_set
 
     if args.grid:
         return grid_cli(args)

@@ -1,4 +1,4 @@
-"""Config resolution shared by the env classes."""
+"""Config resolution shared by the env classes, and ``--set key=value`` overrides."""
 
 from __future__ import annotations
 
@@ -6,7 +6,36 @@ import os
 from pathlib import Path
 from typing import Any
 
+import tomllib
+
 from xsycon_env import _core
+
+
+def parse_set(items: list[str] | None) -> dict[str, Any]:
+    """`--set key=value` items as nested overrides. Values are read as TOML values
+    (`kappa=1.2`, `reward.team=true`); a bare word is a string (`diffusion=vonneumann4`).
+    Raises ValueError naming the item when one is malformed or contradicts another."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--set {item!r}: expected key=value, e.g. --set kappa=1.2")
+        key, raw = (s.strip() for s in item.split("=", 1))
+        if not key or any(not part for part in key.split(".")):
+            raise ValueError(f"--set {item!r}: expected a key before '=', e.g. --set kappa=1.2")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        node = out
+        *parents, last = key.split(".")
+        for i, p in enumerate(parents):
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"--set {item!r}: {'.'.join(parents[: i + 1])} was set to a value, it has no keys")
+        if isinstance(node.get(last), dict):
+            raise ValueError(f"--set {item!r}: {key} is a table of keys (set {key}.KEY=VALUE)")
+        node[last] = value
+    return out
 
 
 def resolve_config(config: _core.Config | str | os.PathLike[str] | None, overrides: dict[str, Any]) -> _core.Config:
@@ -24,7 +53,5 @@ SCENARIO_TABLES = ("map", "wind", "beacons", "hotspots", "failures", "battery", 
 
 def scenario_tables(config: _core.Config) -> dict[str, dict[str, Any]]:
     """The scenario tables ``config`` has, by name (empty for the paper's model)."""
-    import tomllib
-
     doc = tomllib.loads(config.to_toml())
     return {k: doc[k] for k in SCENARIO_TABLES if k in doc}
