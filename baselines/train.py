@@ -465,15 +465,3 @@ def learning_curve(run_dir: str | Path, up_to: int | None = None, reference: dic
     out = run_dir / "learning_curve.png"
     save_figure(fig, out, dpi=120)
     return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    from xsycon_env.cli import main as cli_main
-
-    return cli_main(["train", *(argv or [])])
-
-
-if __name__ == "__main__":
-    import sys
-
-    raise SystemExit(main(sys.argv[1:]))
