@@ -88,6 +88,8 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["train", str(xs.config_path("paper.toml"))], ["keys outside a table", "alpha", "under [env]"]),
         (["study", str(xs.config_path("paper.toml"))], ["keys outside a table", "[arm], [study]"]),
         (["train", "bad.toml"], ["bad.toml: not valid TOML"]),
+        (["train", "deep.toml"], ["deep.toml: not valid TOML", "nested too deeply"]),
+        (["run", "deep.toml"], ["deep.toml: TOML parse error"]),
         # An endless device where a file belongs is refused, not read forever (the
         # timeout fails the test); zero.zip and zero.json are links to /dev/zero.
         (["run", "/dev/zero"], ["/dev/zero: longer than 64 MiB; expected a TOML file"]),
@@ -106,6 +108,7 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
 def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
     (tmp_path / "header_only.csv").write_text(",".join(xs.sweep_columns(SWEEP)) + "\n")
     (tmp_path / "bad.toml").write_text("[env\n")
+    (tmp_path / "deep.toml").write_text("kappa = " + "[" * 100_000 + "]" * 100_000 + "\n")
     for name in ("zero.zip", "zero.json", "runs.csv"):
         (tmp_path / name).symlink_to("/dev/zero")
     os.mkfifo(tmp_path / "pipe.csv")

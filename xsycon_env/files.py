@@ -22,6 +22,8 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"{path}: not valid TOML: {e}") from None
+    except RecursionError:  # tomllib recurses once per level of nesting
+        raise ValueError(f"{path}: not valid TOML: arrays or tables nested too deeply") from None
 
 
 def refuse_special_file(path: str | os.PathLike[str], what: str, expected: str) -> None:
