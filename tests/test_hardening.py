@@ -88,6 +88,7 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["train", str(xs.config_path("paper.toml"))], ["keys outside a table", "alpha", "under [env]"]),
         (["study", str(xs.config_path("paper.toml"))], ["keys outside a table", "[arm], [study]"]),
         (["train", "bad.toml"], ["bad.toml: not valid TOML"]),
+        (["sweep", SWEEP, "--out", "x.csv", "--bogus", "1"], ["unrecognized arguments: --bogus 1", "sweep --help"]),
         (["train", "deep.toml"], ["deep.toml: not valid TOML", "nested too deeply"]),
         (["run", "deep.toml"], ["deep.toml: TOML parse error"]),
         # An endless device where a file belongs is refused, not read forever (the

@@ -234,7 +234,12 @@ def main(argv: list[str] | None = None) -> int:
     """The command line. Every expected failure is one line on stderr and exit 2;
     Ctrl-C is one line saying what was kept, and exit 130."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # named with the command they were given to (argparse names only `xsycon`)
+        parser.exit(
+            2,
+            f"xsycon {args.command}: unrecognized arguments: {' '.join(unknown)} (see xsycon {args.command} --help)\n",
+        )
     if getattr(args, "jobs", None) == 0:
         args.jobs = os.cpu_count() or 1
     if getattr(args, "seed", None) is not None and getattr(args, "episodes", None):
