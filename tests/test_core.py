@@ -310,6 +310,26 @@ def test_cli_reports_config_errors_cleanly():
     assert "kappa" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_sweep_overrides_are_the_keys_in_the_file_and_resume_needs_the_same(tmp_path):
+    spec = _sweep_file(tmp_path, seeds=1)
+    written = tmp_path / "written.toml"
+    written.write_text("hazard = 0.28\nreward.team = true\n" + spec.read_text())
+    by_file, by_set = tmp_path / "file.csv", tmp_path / "set.csv"
+    assert run_cli("sweep", str(written), "--out", str(by_file)).returncode == 0
+    sets = ["--set", "hazard=0.28", "--set", "reward.team=true"]
+    r = run_cli("sweep", str(spec), "--out", str(by_set), *sets)
+    assert r.returncode == 0, r.stderr
+    assert by_set.read_bytes() == by_file.read_bytes()
+    assert {row[2] for row in _rows(by_set)[1:]} == {"0.28"}
+    r = run_cli("sweep", str(spec), "--out", str(by_set), "--resume", *sets)
+    assert r.returncode == 0 and "8 kept from before" in r.stdout, r.stdout + r.stderr
+    r = run_cli("sweep", str(spec), "--out", str(by_set), "--resume", "--set", "hazard=0.28")
+    assert r.returncode == 2 and "made by a different sweep" in r.stderr and "team" in r.stderr, r.stderr
+    with pytest.raises(xs.ConfigError, match="override `kappa`: `kappa` is swept"):
+        xs.run_sweep(spec, tmp_path / "never.csv", overrides={"kappa": 1.0})
+    assert not (tmp_path / "never.csv").exists()
+
+
 def test_cli_sweep(tmp_path):
     out = tmp_path / "s.csv"
     r = run_cli("sweep", str(_sweep_file(tmp_path, seeds=1)), "--out", str(out), "--jobs", "2")

@@ -30,9 +30,9 @@ def sweep_file(tmp_path: Path, max_ticks: int, seeds: int) -> Path:
     return p
 
 
-def threaded(spec: Path, tmp_path: Path) -> bytes:
+def threaded(spec: Path, tmp_path: Path, *args: str) -> bytes:
     out = tmp_path / "threads.csv"
-    subprocess.run([*CLI, "sweep", str(spec), "--out", str(out), "--jobs", "2"], check=True, capture_output=True)
+    subprocess.run([*CLI, "sweep", str(spec), "--out", str(out), "--jobs", "2", *args], check=True, capture_output=True)
     return out.read_bytes()
 
 
@@ -40,14 +40,15 @@ def test_ray_local_sweep_equals_the_threaded_one(tmp_path):
     spec = sweep_file(tmp_path, 300, 4)
     out = tmp_path / "ray.csv"
     r = subprocess.run(
-        [*CLI, "sweep", str(spec), "--out", str(out), "--ray", "local", "--jobs", "2"],
+        [*CLI, "sweep", str(spec), "--out", str(out), "--ray", "local", "--jobs", "2", "--set", "hazard=0.28"],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert r.returncode == 0, r.stderr
     assert "on Ray (2 CPUs)" in r.stderr and "16 runs written" in r.stdout
-    assert out.read_bytes() == threaded(spec, tmp_path)
+    assert out.read_bytes() == threaded(spec, tmp_path, "--set", "hazard=0.28")
+    assert out.read_bytes() != threaded(spec, tmp_path, "--force"), "the override reached the runs on Ray"
 
 
 def test_an_address_where_no_cluster_answers_is_one_line_at_once(tmp_path):

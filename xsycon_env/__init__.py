@@ -130,10 +130,14 @@ def run_sweep(
     force: bool = False,
     seeds: int | None = None,
     progress: bool | Any = False,
+    overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run the sweep described by ``path`` and write one CSV row per run to ``out`` as runs
     finish, and beside it ``out.sweep.toml``, which says which sweep made it.
     ``progress=True`` shows a progress bar; a callable gets ``(done, total)``.
+    ``seeds`` replaces the file's seeds by that many; ``overrides`` (config keys, as
+    :func:`load_config` takes them, the CLI's ``--set``) apply to every setting, and a key
+    the grid sweeps is refused.
 
     An existing ``out`` with rows is refused unless ``resume=True`` (keep its rows, never
     rewritten, and run the rest; refused if another sweep made it; a last row cut short
@@ -156,7 +160,16 @@ def run_sweep(
     elif progress is False:
         callback = None
     try:
-        return _run_sweep(Path(path), Path(out), jobs=jobs, resume=resume, force=force, seeds=seeds, progress=callback)
+        return _run_sweep(
+            Path(path),
+            Path(out),
+            jobs=jobs,
+            resume=resume,
+            force=force,
+            seeds=seeds,
+            progress=callback,
+            overrides=overrides,
+        )
     finally:
         if bar is not None:
             bar.close()

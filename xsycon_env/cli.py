@@ -73,6 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("config", help="sweep file, e.g. configs/paper_sweep.toml")
     sp.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV to write (one row per run)")
     sp.add_argument("--seeds", type=whole(1), help="seeds per setting (default: the file's)")
+    sp.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override one config key in every setting (repeatable; not a key the grid sweeps)",
+    )
     sp.add_argument("--jobs", type=whole(0), default=2, help=jobs_help)
     sp.add_argument("--resume", action="store_true", help="keep the rows already in --out and run only the rest")
     sp.add_argument("--force", action="store_true", help="overwrite --out even if it already holds rows")

@@ -8,6 +8,7 @@ import argparse
 import contextlib
 import csv
 import math
+import shlex
 import sys
 from pathlib import Path
 from typing import Any
@@ -71,16 +72,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from xsycon_env import find_config, run_sweep
 
     path = find_config(args.config)
+    # The same sweep either way: Ray or threads only decide where its runs are made.
+    same = {"resume": args.resume, "force": args.force, "seeds": args.seeds, "overrides": parse_set(args.set)}
     if args.ray:
         from xsycon_env.ray_sweep import run_sweep_on_ray
 
-        report = run_sweep_on_ray(
-            path, args.out, args.ray, resume=args.resume, force=args.force, seeds=args.seeds, num_cpus=args.jobs
-        )
+        report = run_sweep_on_ray(path, args.out, args.ray, num_cpus=args.jobs, **same)
     else:
-        report = run_sweep(
-            path, args.out, jobs=args.jobs, resume=args.resume, force=args.force, seeds=args.seeds, progress=True
-        )
+        report = run_sweep(path, args.out, jobs=args.jobs, progress=True, **same)
     if report.get("torn_rows_dropped"):
         print(f"dropped {report['torn_rows_dropped']} last row cut short by an earlier interruption; it is run again")
     print(
@@ -98,9 +97,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if report["interrupted"]:
         kept = report["written"] + report["skipped"]
         seeds = f" --seeds {args.seeds}" if args.seeds else ""
+        sets = "".join(f" --set {shlex.quote(item)}" for item in args.set or [])
         raise KeyboardInterrupt(
             f"{kept} of {report['total']} runs are in {args.out}; to finish: "
-            f"xsycon sweep {args.config} --out {args.out}{seeds} --resume"
+            f"xsycon sweep {args.config} --out {args.out}{seeds}{sets} --resume"
         )
     return 0
 

@@ -86,8 +86,10 @@ def run_sweep_on_ray(
     num_cpus: int | None = None,
     batch: int | None = None,
     progress: bool = True,
+    overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Run the sweep ``path`` on Ray (see the module doc); returns the report dict of
+    """Run the sweep ``path`` on Ray (see the module doc), ``seeds`` and ``overrides`` as
+    :func:`xsycon_env.run_sweep` takes them; returns the report dict of
     :func:`xsycon_env.run_sweep` (``interrupted`` after Ctrl-C)."""
     try:
         import ray
@@ -95,7 +97,7 @@ def run_sweep_on_ray(
         raise ImportError("sweeps on Ray need Ray, an optional extra: pip install 'xsycon[ray]'") from e
     from xsycon_env import _core
 
-    _core.sweep_columns(Path(path))  # a bad sweep file fails before Ray starts
+    _core.sweep_columns(Path(path), overrides)  # a bad sweep file or override fails before Ray starts
     started = connect(address, num_cpus)
     interrupted = False
     bar = None
@@ -103,7 +105,7 @@ def run_sweep_on_ray(
     pending: dict[Any, list[int]] = {}
     try:
         # Opened once Ray is up, so a failed connection leaves no file behind.
-        run = _core.SweepRun(Path(path), Path(out), resume, force, seeds)
+        run = _core.SweepRun(Path(path), Path(out), resume, force, seeds, overrides)
         todo = run.todo()
         cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
         # Batches large enough to amortise a task's overhead, small enough that every CPU

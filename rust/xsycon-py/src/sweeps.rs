@@ -1,12 +1,13 @@
 //! Sweeps: `run_sweep` on local threads, `SweepRun` for other executors (Ray), and
 //! the columns of a sweep file.
 
+use crate::config::overrides_from;
 use crate::convert::{detached, to_py_err};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::ops::ControlFlow;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use xsycon_core::{sweep, Error, Summary};
 
 /// Progress callback plumbing: call `progress(done, total)` with the GIL and check for
@@ -32,10 +33,23 @@ pub(crate) fn progress_hook<'a>(
     }
 }
 
+/// The sweep in `path`, with `seeds` seeds if given and `overrides` (a dict of config
+/// keys, as `Config.load` takes) over every setting.
+fn load_spec(path: &Path, seeds: Option<u64>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<sweep::SweepSpec> {
+    let mut spec = sweep::SweepSpec::load(path).map_err(to_py_err)?;
+    if let Some(n) = seeds {
+        spec = spec.with_seed_count(n).map_err(to_py_err)?;
+    }
+    if overrides.is_some_and(|d| !d.is_empty()) {
+        spec = spec.with_overrides(overrides_from(overrides)?).map_err(to_py_err)?;
+    }
+    Ok(spec)
+}
+
 /// Run the sweep in `path` (see configs/paper_sweep.toml), writing rows to `out` as runs
 /// finish. Returns a dict: total, skipped, written, failures, interrupted.
 #[pyfunction]
-#[pyo3(signature = (path, out, jobs=2, resume=false, seeds=None, progress=None, force=false))]
+#[pyo3(signature = (path, out, jobs=2, resume=false, seeds=None, progress=None, force=false, overrides=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run_sweep<'py>(
     py: Python<'py>,
@@ -46,11 +60,9 @@ pub(crate) fn run_sweep<'py>(
     seeds: Option<u64>,
     progress: Option<Py<PyAny>>,
     force: bool,
+    overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mut spec = sweep::SweepSpec::load(&path).map_err(to_py_err)?;
-    if let Some(n) = seeds {
-        spec = spec.with_seed_count(n).map_err(to_py_err)?;
-    }
+    let spec = load_spec(&path, seeds, overrides)?;
     let opts = sweep::SweepOptions { out, jobs, resume, force };
     let mut py_error = None;
     let report = {
@@ -78,12 +90,16 @@ pub(crate) struct PySweepRun {
 #[pymethods]
 impl PySweepRun {
     #[new]
-    #[pyo3(signature = (path, out, resume=false, force=false, seeds=None))]
-    fn new(path: PathBuf, out: PathBuf, resume: bool, force: bool, seeds: Option<u64>) -> PyResult<Self> {
-        let mut spec = sweep::SweepSpec::load(&path).map_err(to_py_err)?;
-        if let Some(n) = seeds {
-            spec = spec.with_seed_count(n).map_err(to_py_err)?;
-        }
+    #[pyo3(signature = (path, out, resume=false, force=false, seeds=None, overrides=None))]
+    fn new(
+        path: PathBuf,
+        out: PathBuf,
+        resume: bool,
+        force: bool,
+        seeds: Option<u64>,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let spec = load_spec(&path, seeds, overrides)?;
         let plan = std::sync::Arc::new(sweep::SweepPlan::new(&spec).map_err(to_py_err)?);
         let opts = sweep::SweepOptions { out, jobs: 1, resume, force };
         let file = sweep::SweepFile::open(plan.clone(), &opts).map_err(to_py_err)?;
@@ -177,8 +193,9 @@ pub(crate) fn report_dict<'py>(py: Python<'py>, report: &sweep::SweepReport) -> 
     Ok(d)
 }
 
-/// The columns of a sweep file's CSV.
+/// The columns of a sweep file's CSV; every setting checked, with `overrides` if given.
 #[pyfunction]
-pub(crate) fn sweep_columns(path: PathBuf) -> PyResult<Vec<String>> {
-    sweep::SweepSpec::load(&path).map(|s| s.columns()).map_err(to_py_err)
+#[pyo3(signature = (path, overrides=None))]
+pub(crate) fn sweep_columns(path: PathBuf, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
+    load_spec(&path, None, overrides).map(|s| s.columns())
 }

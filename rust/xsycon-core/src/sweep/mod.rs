@@ -156,6 +156,28 @@ impl SweepSpec {
         Ok(self)
     }
 
+    /// Lay `overrides` (a table of config keys, the CLI's `--set`) over every setting's
+    /// base. A swept key is refused: the grid sets it in each setting.
+    pub fn with_overrides(mut self, overrides: toml::Table) -> Result<SweepSpec> {
+        let mut keys = Vec::new();
+        dotted_keys("", &overrides, &mut keys);
+        for key in &keys {
+            let swept = self
+                .grid
+                .iter()
+                .find(|(g, _)| g == key || g.starts_with(&format!("{key}.")) || key.starts_with(&format!("{g}.")));
+            if let Some((g, _)) = swept {
+                return Err(Error::config(format!(
+                    "override `{key}`: `{g}` is swept by this sweep's grid, which sets it in each setting; \
+                     expected a key outside [sweep.grid]"
+                )));
+            }
+        }
+        merge_tables(&mut self.base, overrides);
+        self.settings()?;
+        Ok(self)
+    }
+
     /// Number of settings of the grid (the product of the value counts).
     pub fn num_settings(&self) -> u128 {
         self.grid.iter().fold(1u128, |n, (_, v)| n.saturating_mul(v.len() as u128))
@@ -210,6 +232,17 @@ impl SweepSpec {
 
 fn describe(grid: &[(String, Vec<toml::Value>)], values: &[toml::Value]) -> String {
     grid.iter().zip(values).map(|((k, _), v)| format!("{k}={v}")).collect::<Vec<_>>().join(", ")
+}
+
+/// The dotted keys of a table's values (`reward.team`), nested tables walked.
+fn dotted_keys(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
+    for (k, v) in table {
+        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        match v {
+            toml::Value::Table(t) if !t.is_empty() => dotted_keys(&key, t, out),
+            _ => out.push(key),
+        }
+    }
 }
 
 fn flatten_grid(

@@ -147,3 +147,27 @@ fn an_output_that_is_not_a_file_is_refused_before_anything_is_written() {
     use std::os::unix::fs::FileTypeExt;
     assert!(std::fs::metadata(&socket).unwrap().file_type().is_socket(), "the socket is left as it was");
 }
+
+/// An override (the CLI's `--set`) gives the rows the same key written in the sweep file
+/// gives, a swept key is refused, and a resume under another override is refused.
+#[test]
+fn an_override_is_the_key_in_the_file_and_a_swept_key_is_refused() {
+    let (_dir, spec, out) = sweep_dir("");
+    let over = |text: &str| -> toml::Table { text.parse().unwrap() };
+    let with = SweepSpec::load(&spec).unwrap().with_overrides(over("hazard = 0.28\n")).unwrap();
+    let opts = SweepOptions { out: out.clone(), jobs: 2, resume: false, force: false };
+    run_sweep(&with, &opts, |_, _| ControlFlow::Continue(())).unwrap();
+    let (_dir2, spec2, out2) = sweep_dir("hazard = 0.28\n");
+    run(&spec2, &out2, false, false).unwrap();
+    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&out2).unwrap());
+
+    let e = SweepSpec::load(&spec).unwrap().with_overrides(over("kappa = 1.0\n")).unwrap_err().to_string();
+    assert!(e.contains("override `kappa`") && e.contains("swept by this sweep's grid"), "{e}");
+    let e = SweepSpec::load(&spec).unwrap().with_overrides(over("hazard = 7.0\n")).unwrap_err().to_string();
+    assert!(e.contains("hazard"), "{e}");
+
+    let other = SweepSpec::load(&spec).unwrap().with_overrides(over("hazard = 0.1\n")).unwrap();
+    let opts = SweepOptions { resume: true, ..opts };
+    let e = run_sweep(&other, &opts, |_, _| ControlFlow::Continue(())).unwrap_err().to_string();
+    assert!(e.contains("hazard"), "{e}");
+}
