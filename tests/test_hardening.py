@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import os
 import re
+import shlex
 import signal
 import subprocess
 import sys
@@ -174,13 +175,17 @@ def test_ctrl_c_keeps_sweep_rows_and_says_how_to_resume(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text("max_ticks = 30000\nde_quota = 0\n[sweep]\nseeds = 50\n[sweep.grid]\nkappa = [0.5, 1.6]\n")
     out = tmp_path / "runs.csv"
-    r, waited = _interrupt(["sweep", str(spec), "--out", str(out), "--jobs", "2"], 3.0, tmp_path)
+    sweep = ["sweep", str(spec), "--out", str(out), "--jobs", "2", "--set", "reward.team=true"]
+    r, waited = _interrupt(sweep, 3.0, tmp_path)
     assert r.returncode == 130 and waited < 5.0, (r.stderr, waited)
     last = r.stderr.strip().splitlines()[-1]
     assert "interrupted" in last and "--resume" in last, last
     kept = len(out.read_text().splitlines()) - 1
     assert f"{kept} of 100 runs" in last, last
-    r = cli("sweep", str(spec), "--out", str(out), "--jobs", "2", "--resume", timeout=300)
+    # The command the line gives, as given (with the sweep's --set), finishes the file.
+    command = shlex.split(last.split("to finish: ", 1)[1])
+    assert command[0] == "xsycon" and "--set" in command, command
+    r = cli(*command[1:], timeout=300)
     assert r.returncode == 0 and f"{kept} kept from before" in r.stdout, r.stdout + r.stderr
     assert len(out.read_text().splitlines()) == 101
 
