@@ -81,10 +81,11 @@ def log_spec_metrics(*, episode: Any, metrics_logger: Any = None, **_: Any) -> N
             return
 
 
-def load_rllib_config(path: str | Path) -> dict[str, Any]:
-    """Read an RLlib training TOML: [env] (base config + overrides), [rllib], [train]."""
+def load_rllib_config(path: str | Path, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Read an RLlib training TOML: [env] (base config + overrides), [rllib], [train];
+    ``overrides`` as :func:`baselines.train.read_tables` takes them."""
     path = Path(path)
-    cfg = read_tables(path, {"env", "rllib", "train"})
+    cfg = read_tables(path, {"env", "rllib", "train"}, overrides)
     bad = set(cfg.get("rllib", {})) - RLLIB_KEYS
     if bad:
         raise ValueError(f"{path}: unknown [rllib] keys {sorted(bad)}; expected {sorted(RLLIB_KEYS)}")
@@ -104,6 +105,7 @@ def train_rllib(
     seed: int | None = None,
     address: str | None = None,
     force: bool = False,
+    overrides: dict[str, Any] | None = None,
 ) -> Path:
     """Train as the config says; returns the checkpoint folder. ``total_timesteps`` counts
     agent-steps (one carrier's step), as for the SB3 trainer; ``address`` (``local``,
@@ -117,7 +119,7 @@ def train_rllib(
         import ray.rllib  # noqa: F401  (missing: said before anything is written)
     except ImportError as e:
         raise ImportError("an [rllib] training config needs RLlib: pip install 'xsycon[rllib]'") from e
-    cfg = load_rllib_config(config_path)
+    cfg = load_rllib_config(config_path, overrides)
     check_budget_and_seed(cfg["_path"], total_timesteps, seed)
     env_cfg = env_config(cfg)
     with training_folder(output_folder(cfg, out_dir, "runs/rllib"), "checkpoint", force) as out:

@@ -118,8 +118,10 @@ def check_budget_and_seed(path: Path, total_timesteps: Any, seed: Any) -> None:
             raise ValueError(f"{path}: {name}: {problem}")
 
 
-def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
-    """A training TOML as a dict, with only the given top-level tables allowed."""
+def read_tables(path: Path, tables: set[str], overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """A training TOML as a dict, with only the given top-level tables allowed, and
+    ``overrides`` (tables of keys, as in the file: the CLI's ``--set env.kappa=1.6``) laid
+    over it, kept as ``_overrides`` (:func:`prepare_run` records them)."""
     cfg = read_toml(path)
     expected = ", ".join(f"[{t}]" for t in sorted(tables))
     # A table is a dict; an array of tables ([[arm]]) a list of them.
@@ -136,6 +138,16 @@ def read_tables(path: Path, tables: set[str]) -> dict[str, Any]:
     unknown = set(cfg) - tables
     if unknown:
         raise ValueError(f"{path}: unknown tables {sorted(unknown)}; expected {expected}")
+    if overrides:
+        example = "env" if "env" in tables else min(tables)
+        for k, v in overrides.items():
+            if k not in tables or not isinstance(v, dict):
+                raise ValueError(
+                    f"overrides of {path}: `{k}` is not a table of it; expected a key of one of {expected}, "
+                    f"as TABLE.KEY (e.g. {example}.{k})"
+                )
+        cfg = merge(cfg, overrides)
+        cfg["_overrides"] = overrides
     return cfg
 
 
@@ -152,12 +164,7 @@ def load_training_config(path: str | Path, overrides: dict[str, Any] | None = No
     optionally [distribution] (settings drawn per episode: :mod:`xsycon_env.settings`).
     ``overrides`` (tables of keys, as in the file) are laid over it before it is checked."""
     path = Path(path)
-    cfg = read_tables(path, {"env", "vec", "ppo", "train", "distribution"})
-    if overrides:
-        unknown = set(overrides) - {"env", "vec", "ppo", "train", "distribution"}
-        if unknown:
-            raise ValueError(f"overrides of {path}: unknown tables {sorted(unknown)}")
-        cfg = merge(cfg, overrides)
+    cfg = read_tables(path, {"env", "vec", "ppo", "train", "distribution"}, overrides)
     ppo = dict(cfg.get("ppo", {}))
     extra = {"policy", "net_arch", "algorithm"} | POLICY_KEYS
     bad = set(ppo) - PPO_KEYS - extra
@@ -204,6 +211,10 @@ def prepare_run(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, s
     total = int(total_timesteps or tr.get("total_timesteps", 1_000_000))
     (out / "env.toml").write_text(env_cfg.to_toml())
     shutil.copyfile(cfg["_path"], out / "train.toml")
+    if cfg.get("_overrides"):  # what was laid over train.toml
+        import json
+
+        (out / "overrides.json").write_text(json.dumps(cfg["_overrides"], indent=1) + "\n")
     return seed, total
 
 
@@ -283,10 +294,10 @@ def train(
     check_budget_and_seed(cfg["_path"], total_timesteps, seed)
     env_cfg = env_config(cfg)
     with training_folder(output_folder(cfg, out_dir, "runs/train"), "model.zip", force) as out:
-        return _train(cfg, out, env_cfg, total_timesteps, seed, overrides, progress)
+        return _train(cfg, out, env_cfg, total_timesteps, seed, progress)
 
 
-def _train(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, seed, overrides, progress: bool) -> Path:
+def _train(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, seed, progress: bool) -> Path:
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.logger import configure
@@ -297,10 +308,6 @@ def _train(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, seed, 
 
     vec, ppo, tr = cfg.get("vec", {}), dict(cfg.get("ppo", {})), cfg.get("train", {})
     seed, total = prepare_run(cfg, out, env_cfg, total_timesteps, seed)
-    if overrides:
-        import json
-
-        (out / "overrides.json").write_text(json.dumps(overrides, indent=1) + "\n")
 
     try:
         distribution = None

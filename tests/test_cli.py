@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -109,9 +110,13 @@ def test_train_then_eval_the_model(tmp_path):
         f'[env]\nbase = "{paper}"\nmax_ticks = 40\nnum_carriers = 5\n[vec]\nnum_worlds = 2\nthreads = 1\n'
         "[ppo]\nn_steps = 20\nbatch_size = 100\nn_epochs = 1\nnet_arch = [16]\n[train]\ntotal_timesteps = 400\n"
     )
-    r = cli("train", str(train), "--out", str(tmp_path / "run"))
+    r = cli("train", str(train), "--out", str(tmp_path / "run"), "--set", "env.kappa=1.6", "--set", "ppo.gamma=0.9")
     model = tmp_path / "run" / "model.zip"
     assert model.exists() and str(model) in r.stdout
+    # The --set keys reached the run, and the folder says what was laid over train.toml.
+    assert xs.Config.from_toml((tmp_path / "run" / "env.toml").read_text()).kappa == 1.6
+    recorded = json.loads((tmp_path / "run" / "overrides.json").read_text())
+    assert recorded == {"env": {"kappa": 1.6}, "ppo": {"gamma": 0.9}}
     env = tmp_path / "env.toml"
     env.write_text("max_ticks = 50\nnum_carriers = 5\n")
     cli(

@@ -20,6 +20,7 @@ import xsycon_env as xs
 
 CLI = [sys.executable, "-m", "xsycon_env.cli"]
 SWEEP = str(Path(__file__).resolve().parents[1] / "configs" / "paper_sweep.toml")
+TRAIN = str(xs.config_path("train/ppo_baseline.toml"))
 
 
 def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -89,6 +90,8 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["train", str(xs.config_path("paper.toml"))], ["keys outside a table", "alpha", "under [env]"]),
         (["study", str(xs.config_path("paper.toml"))], ["keys outside a table", "[arm], [study]"]),
         (["train", "bad.toml"], ["bad.toml: not valid TOML"]),
+        (["train", TRAIN, "--set", "kappa=1.6"], ["`kappa` is not a table of it", "env.kappa"]),
+        (["train", TRAIN, "--set", "ppo.gamma=1.5"], ["[ppo] gamma: expected a number from 0 to 1, got 1.5"]),
         (["sweep", SWEEP, "--out", "x.csv", "--bogus", "1"], ["unrecognized arguments: --bogus 1", "sweep --help"]),
         (["train", "deep.toml"], ["deep.toml: not valid TOML", "nested too deeply"]),
         (["run", "deep.toml"], ["deep.toml: TOML parse error"]),

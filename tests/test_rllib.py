@@ -5,6 +5,7 @@ its checkpoint through `xsycon eval`."""
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -78,11 +79,12 @@ def test_rllib_trains_on_a_cluster_saves_and_evaluates(cluster, tmp_path):
     assert policy.observation["scale"] == "normalized"
     actions = policy(np.zeros((5, 21), dtype=np.float32))
     assert actions.shape == (5,) and ((0 <= actions) & (actions < 7)).all()
-    # The native route (RLlib's MultiAgentEnv over the Rust world) trains the same way.
-    native = tmp_path / "native.toml"
-    native.write_text(config.read_text().replace('env = "pettingzoo"', 'env = "native"'))
-    assert 'env = "native"' in native.read_text()
-    cli("train", str(native), "--timesteps", "25600", "--out", str(tmp_path / "nat"), "--ray", address, cwd=tmp_path)
+    # The native route (RLlib's MultiAgentEnv over the Rust world) trains the same way;
+    # chosen by --set over the same file, which the run's folder records.
+    assert 'env = "pettingzoo"' in config.read_text()
+    nat = ["--set", "rllib.env=native", "--timesteps", "25600", "--out", str(tmp_path / "nat"), "--ray", address]
+    cli("train", str(config), *nat, cwd=tmp_path)
+    assert json.loads((tmp_path / "nat" / "overrides.json").read_text()) == {"rllib": {"env": "native"}}
     with open(tmp_path / "nat" / "progress.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert int(rows[-1]["agent_steps"]) >= 25600 and float(rows[-1]["mean_latency"]) > 0

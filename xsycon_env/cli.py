@@ -156,6 +156,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", help="output folder (default: the config's)")
     sp.add_argument("--timesteps", type=whole(1), help="override the budget (agent-steps)")
     sp.add_argument("--seed", type=seed, help="training seed (default: the config's)")
+    sp.add_argument(
+        "--set",
+        action="append",
+        metavar="TABLE.KEY=VALUE",
+        help="override one key of the training config, e.g. env.kappa=1.6 or ppo.learning_rate=1e-4 (repeatable)",
+    )
     sp.add_argument("--force", action="store_true", help="train over a finished run in the output folder")
     sp.add_argument(
         "--ray", metavar="ADDRESS", help="RLlib configs: local (default), auto or HOST:PORT of a Ray cluster"
