@@ -92,6 +92,11 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["train", "bad.toml"], ["bad.toml: not valid TOML"]),
         (["train", TRAIN, "--set", "kappa=1.6"], ["`kappa` is not a table of it", "env.kappa"]),
         (["train", TRAIN, "--set", "ppo.gamma=1.5"], ["[ppo] gamma: expected a number from 0 to 1, got 1.5"]),
+        (
+            ["sweep", SWEEP, "--out", "x.csv", "--set", "kapa=3"],
+            ["override: unknown key `kapa`; did you mean `kappa`?"],
+        ),
+        (["sweep", SWEEP, "--out", "x.csv", "--set", "kappa=1"], ["override `kappa`", "swept by this sweep's grid"]),
         (["sweep", SWEEP, "--out", "x.csv", "--bogus", "1"], ["unrecognized arguments: --bogus 1", "sweep --help"]),
         (["train", "deep.toml"], ["deep.toml: not valid TOML", "nested too deeply"]),
         (["run", "deep.toml"], ["deep.toml: TOML parse error"]),

@@ -162,6 +162,12 @@ impl SweepSpec {
         let mut keys = Vec::new();
         dotted_keys("", &overrides, &mut keys);
         for key in &keys {
+            if key.split('.').next() == Some("sweep") {
+                return Err(Error::config(format!(
+                    "override `{key}`: [sweep] is the sweep file's own table, not a config key \
+                     (the seeds are the CLI's --seeds)"
+                )));
+            }
             let swept = self
                 .grid
                 .iter()
@@ -173,7 +179,16 @@ impl SweepSpec {
                 )));
             }
         }
-        merge_tables(&mut self.base, overrides);
+        let mut base = self.base.clone();
+        merge_tables(&mut base, overrides);
+        // A base that holds by itself and fails with the overrides: the overrides are wrong
+        // whatever the grid, so name them rather than the first setting.
+        if Config::from_table(self.base.clone()).is_ok() {
+            if let Err(Error::Config(m)) = Config::from_table(base.clone()) {
+                return Err(Error::config(format!("override: {m}")));
+            }
+        }
+        self.base = base;
         self.settings()?;
         Ok(self)
     }

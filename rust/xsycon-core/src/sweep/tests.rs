@@ -164,7 +164,9 @@ fn an_override_is_the_key_in_the_file_and_a_swept_key_is_refused() {
     let e = SweepSpec::load(&spec).unwrap().with_overrides(over("kappa = 1.0\n")).unwrap_err().to_string();
     assert!(e.contains("override `kappa`") && e.contains("swept by this sweep's grid"), "{e}");
     let e = SweepSpec::load(&spec).unwrap().with_overrides(over("hazard = 7.0\n")).unwrap_err().to_string();
-    assert!(e.contains("hazard"), "{e}");
+    assert!(e.contains("override: key `hazard` = 7"), "{e}");
+    let e = SweepSpec::load(&spec).unwrap().with_overrides(over("[sweep]\nseeds = 3\n")).unwrap_err().to_string();
+    assert!(e.contains("override `sweep.seeds`: [sweep] is the sweep file's own table"), "{e}");
 
     let other = SweepSpec::load(&spec).unwrap().with_overrides(over("hazard = 0.1\n")).unwrap();
     let opts = SweepOptions { resume: true, ..opts };
