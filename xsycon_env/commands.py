@@ -282,12 +282,18 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     path = find_config(args.config)
     rllib = "rllib" in read_toml(path)
-    same = {"out_dir": args.out, "total_timesteps": args.timesteps, "seed": args.seed, "force": args.force}
-    same["overrides"] = parse_set(args.set)
+    # What both trainers take from the command line.
+    run = {
+        "out_dir": args.out,
+        "total_timesteps": args.timesteps,
+        "seed": args.seed,
+        "force": args.force,
+        "overrides": parse_set(args.set),
+    }
     if rllib:  # RLlib's multi-agent PPO (on a local Ray or a cluster)
         from baselines.rllib_train import train_rllib
 
-        out = train_rllib(path, address=args.ray, **same)
+        out = train_rllib(path, address=args.ray, **run)
     else:  # Stable-Baselines3 over the Rust VecEnv
         from baselines.train import train
 
@@ -295,7 +301,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             raise ValueError(
                 f"--ray: {path} trains with Stable-Baselines3 on this machine; --ray is for [rllib] configs"
             )
-        out = train(path, **same)
+        out = train(path, **run)
     print(f"model: {out}")
     return 0
 
