@@ -220,12 +220,15 @@ def prepare_run(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, s
 
 def env_config(cfg: dict[str, Any]):
     """The env Config of a training config: its [env] base file, then its keys."""
-    from xsycon_env import load_config
+    from xsycon_env import ConfigError, load_config
 
     env = dict(cfg.get("env", {}))
     base = env.pop("base", None)
     base_path = (cfg["_path"].parent / base) if base else None
-    return load_config(base_path, **env)
+    try:
+        return load_config(base_path, **env)
+    except ConfigError as e:  # a key of [env] (or of its base, which the message names)
+        raise ConfigError(f"{cfg['_path']}: [env] {e}") from None
 
 
 def progress_callback(total: int, show: bool = True):

@@ -90,6 +90,7 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["train", str(xs.config_path("paper.toml"))], ["keys outside a table", "alpha", "under [env]"]),
         (["study", str(xs.config_path("paper.toml"))], ["keys outside a table", "[arm], [study]"]),
         (["train", "bad.toml"], ["bad.toml: not valid TOML"]),
+        (["train", TRAIN, "--set", "env.max_ticks=-1"], ["ppo_baseline.toml: [env] key `max_ticks`"]),
         (["train", TRAIN, "--set", "kappa=1.6"], ["`kappa` is not a table of it", "env.kappa"]),
         (["train", TRAIN, "--set", "ppo.gamma=1.5"], ["[ppo] gamma: expected a number from 0 to 1, got 1.5"]),
         (

@@ -145,6 +145,7 @@ def test_bad_scenario_input_names_the_file_line_or_key(tmp_path, capsys):
         (f'[map]\nfile = "{bad_map}"', "row 6 column 11"),
         (f'[map]\nfile = "{walls}"', "no free cell"),
         ('[map]\nfile = "nowhere.txt"', "nowhere.txt"),
+        ('[beacons]\nfile = "gone.txt"', "gone.txt`: no such file; expected a text file of lines"),
         # An image given for the text grid, a folder, and a device that never ends.
         (f'[map]\nfile = "{png}"', f"map `{png}`: not text (not UTF-8); expected a text file of rows"),
         (f'[map]\nfile = "{tmp_path}"', f"map `{tmp_path}`: not a file; expected a text file"),

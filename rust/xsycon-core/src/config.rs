@@ -306,9 +306,13 @@ impl Config {
             }
             None => toml::Table::new(),
         };
+        let file = (!overrides.is_empty()).then(|| table.clone());
         merge_tables(&mut table, overrides);
         Config::from_table(table).map_err(|e| match (e, path) {
-            (Error::Config(m), Some(p)) => Error::config(format!("{}: {m}", p.display())),
+            // The file is named unless it holds by itself: then the overrides are at fault.
+            (Error::Config(m), Some(p)) if file.is_none_or(|f| Config::from_table(f).is_err()) => {
+                Error::config(format!("{}: {m}", p.display()))
+            }
             (e, _) => e,
         })
     }

@@ -239,6 +239,7 @@ fn read_text_file(path: &str, what: &str, holds: &str) -> Result<String> {
     let not_text = |why: &str| Error::config(format!("{what} `{path}`: {why}; expected a text file of {holds}"));
     match std::fs::metadata(path) {
         Ok(m) if !m.is_file() => return Err(not_text("not a file")),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(not_text("no such file")),
         Err(e) => return Err(Error::io(path, e)),
         Ok(_) => {}
     }

@@ -99,3 +99,20 @@ fn outputs_that_cannot_be_finite_float32_are_refused() {
     let c = Config::default();
     assert!(c.phi_de_bound() < 1e5 && c.validate().is_ok());
 }
+
+/// A bad value is blamed where it is: the file is named when the file holds it, and not
+/// when the file holds by itself and an override (`--set`) brings it.
+#[test]
+fn a_bad_value_names_the_file_only_when_the_file_holds_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (good, bad) = (dir.path().join("good.toml"), dir.path().join("bad.toml"));
+    std::fs::write(&good, "kappa = 1.2\n").unwrap();
+    std::fs::write(&bad, "max_ticks = -3\n").unwrap();
+    let over = |text: &str| -> toml::Table { text.parse().unwrap() };
+    let e = Config::load(Some(&good), over("max_ticks = -1")).unwrap_err().to_string();
+    assert!(e.starts_with("config error: key `max_ticks`") && e.contains("-1"), "{e}");
+    for o in ["", "kappa = 1.0"] {
+        let e = Config::load(Some(&bad), over(o)).unwrap_err().to_string();
+        assert!(e.contains(&format!("{}: key `max_ticks`", bad.display())) && e.contains("-3"), "{e}");
+    }
+}

@@ -183,8 +183,8 @@ impl SweepSpec {
         merge_tables(&mut base, overrides);
         // A base that holds by itself and fails with the overrides: the overrides are wrong
         // whatever the grid, so name them rather than the first setting.
-        if Config::from_table(self.base.clone()).is_ok() {
-            if let Err(Error::Config(m)) = Config::from_table(base.clone()) {
+        if let Err(Error::Config(m)) = Config::from_table(base.clone()) {
+            if Config::from_table(self.base.clone()).is_ok() {
                 return Err(Error::config(format!("override: {m}")));
             }
         }
