@@ -184,6 +184,10 @@ def test_placing_and_removing_a_beacon_at_run_time():
         sim.set_beacon(-16, 5)
     with pytest.raises(ValueError, match="outside"):
         sim.set_beacon(0, 99)
+    # A finite but huge strength would take phi_de past float32 (found by fuzzing).
+    with pytest.raises(ValueError, match="float32"):
+        sim.set_beacon(0, 0, 1e300)
+    assert sim.scenario["beacons"] == []
 
 
 # ---- the expected sign of each scenario's effect ---------------------------------------

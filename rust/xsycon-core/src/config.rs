@@ -218,6 +218,21 @@ pub fn read_toml(path: &Path) -> Result<toml::Table> {
 
 /// serde's messages in a user's words: an unknown key names the nearest known key
 /// instead of listing all of them, and Rust type names become plain words.
+/// What the TOML reader says of a number or boolean given for a choice of words ("invalid
+/// type: unit variant, expected string only") names neither the value nor the words: this
+/// says both, reading the words from the error for an empty string in its place.
+fn choice_message(doc: &toml::Value, path: &str) -> Option<String> {
+    let mut probe = doc.clone();
+    let mut node = &mut probe;
+    for part in path.split('.') {
+        node = node.as_table_mut()?.get_mut(part)?;
+    }
+    let given = std::mem::replace(node, toml::Value::String(String::new()));
+    let words = serde_path_to_error::deserialize::<_, Config>(probe).err()?.into_inner().to_string();
+    let words = words.lines().next()?.split_once("expected ")?.1.trim().to_string();
+    Some(format!("invalid type: {} `{given}`, expected {words} (a string)", given.type_str()))
+}
+
 fn plain_serde_message(message: &str) -> String {
     // The TOML deserialiser appends "in `key`" lines; the caller names the key already.
     let message = message.lines().next().unwrap_or(message).trim();
@@ -268,18 +283,20 @@ fn num(v: f64) -> String {
     }
 }
 
-/// Largest value an output written as float32 (observations, rewards) may reach.
-const F32_LIMIT: f64 = f32::MAX as f64 / 16.0;
-
 impl Config {
     /// Build a config from overrides merged over the paper defaults, then validate it.
     pub fn from_table(overrides: toml::Table) -> Result<Config> {
         let mut table: toml::Table = PAPER_TOML.parse().expect("embedded paper.toml parses");
         merge_tables(&mut table, overrides);
-        let de = toml::Value::Table(table);
-        let mut cfg: Config = serde_path_to_error::deserialize(de).map_err(|e| {
+        let doc = toml::Value::Table(table);
+        let mut cfg: Config = serde_path_to_error::deserialize(doc.clone()).map_err(|e| {
             let path = e.path().to_string();
             let message = plain_serde_message(&e.into_inner().to_string());
+            let message = if message.contains("expected string only") {
+                choice_message(&doc, &path).unwrap_or(message)
+            } else {
+                message
+            };
             if let Some(rest) = message.strip_prefix("unknown key `") {
                 // The path ends in the unknown key itself: name it and its suggestion in full.
                 let parent = path.rsplit_once('.').map(|(p, _)| format!("{p}.")).unwrap_or_default();
@@ -463,67 +480,8 @@ impl Config {
         }
         self.check_output_bounds()
     }
-
-    /// The largest source a demand writes in one tick (SPEC 4.4): s0 + alpha u_max + beacon_bonus.
-    pub fn max_demand_source(&self) -> f64 {
-        self.s0 + self.alpha * self.u_max + self.beacon_bonus
-    }
-
-    /// An upper bound on phi_de over a run: every active demand writes at most
-    /// [`Config::max_demand_source`] per tick, diffusion conserves mass and decay removes
-    /// a share `decay_de` per tick, so the total mass, and so any patch, stays below
-    /// max_active_des * source * min(max_ticks + 1, 1 / decay_de).
-    pub fn phi_de_bound(&self) -> f64 {
-        let ticks = self.max_ticks as f64 + 1.0;
-        let horizon = if self.decay_de > 0.0 { ticks.min(1.0 / self.decay_de) } else { ticks };
-        let placed: f64 = self.beacons.iter().flat_map(|b| &b.placed).map(|b| b.strength).sum();
-        (self.max_active_des as f64 * self.max_demand_source() + placed) * horizon
-    }
-
-    /// Observations and rewards are float32: refuse configs whose outputs could leave
-    /// its range (they would turn into inf and then NaN in a learner).
-    fn check_output_bounds(&self) -> Result<()> {
-        let too_big = |key: &str, value: f64, what: &str, bound: f64| -> Result<()> {
-            if bound.is_finite() && bound <= F32_LIMIT {
-                Ok(())
-            } else {
-                Err(Error::config(format!(
-                    "key `{key}` = {}: too large; {what} could reach {bound:.3e}, beyond what float32 outputs hold ({:.1e})",
-                    num(value),
-                    f32::MAX
-                )))
-            }
-        };
-        let (de_scale, hz_scale) = match self.observation.scale {
-            ObsScale::Raw => (1.0, 1.0),
-            ObsScale::Normalized => (1.0 / self.max_demand_source(), 1.0 / self.hz_source),
-        };
-        // Gaussian noise: 40 sd is beyond any draw a run will ever make (P < 1e-300).
-        let noise = 40.0 * self.observation.field_noise;
-        too_big(
-            "observation.field_noise",
-            self.observation.field_noise,
-            "sensed fields",
-            noise * de_scale.max(hz_scale),
-        )?;
-        too_big("hz_source", self.hz_source, "phi_hz", (self.hz_source + noise) * hz_scale)?;
-        too_big("s0", self.s0, "phi_de", (self.phi_de_bound() + noise) * de_scale)?;
-        // A carrier's reward in one tick: work on every active demand, a share of each
-        // completion and miss, one move; with `team`, summed over carriers.
-        let demands = self.max_active_des as f64;
-        let carriers = if self.reward.team { self.num_carriers as f64 } else { 1.0 };
-        let r = &self.reward;
-        for (key, weight, per_tick) in [
-            ("reward.work", r.work, self.service_rate * demands),
-            ("reward.completion", r.completion, demands),
-            ("reward.miss", r.miss, demands),
-            ("reward.energy", r.energy, 1.0),
-        ] {
-            too_big(key, weight, "rewards", weight.abs() * per_tick * carriers * 4.0)?;
-        }
-        Ok(())
-    }
 }
 
+mod bounds;
 #[cfg(test)]
 mod tests;

@@ -425,6 +425,9 @@ impl Simulation {
         if !(strength.is_finite() && strength >= 0.0) {
             return Err(Error::Input(format!("{what}: strength {strength}: expected a finite value >= 0")));
         }
+        // The others and this one must keep phi_de within float32 observations.
+        let others: f64 = self.demands.placed.iter().filter(|b| b.patch as usize != patch).map(|b| b.strength).sum();
+        self.cfg.check_placed_strength(others + strength).map_err(|m| Error::Input(format!("{what}: {m}")))?;
         self.demands.placed.retain(|b| b.patch as usize != patch);
         if strength > 0.0 {
             self.demands.placed.push(crate::demands::PlacedSource {

@@ -91,8 +91,13 @@ fn sizes_and_radii_are_bounded_by_the_world() {
 fn outputs_that_cannot_be_finite_float32_are_refused() {
     assert!(err_of("[reward]\nwork = 1e39").contains("reward.work"));
     assert!(err_of("[observation]\nfield_noise = 1e300").contains("observation.field_noise"));
+    // `[sensing]` noise reaches the observations too (found by fuzzing: it was unbounded).
+    assert!(err_of("[sensing]\nnoise = 1e200").contains("key `sensing.noise`"));
     assert!(err_of("hz_source = 1e300").contains("hz_source"));
     assert!(err_of("s0 = 1e37").contains("phi_de"));
+    // Placed beacons too strong are named, not the source they add to.
+    let e = err_of("[beacons]\nplaced = [{ x = 0, y = 0, strength = 1e308 }]");
+    assert!(e.contains("key `beacons.placed`") && e.contains("float32") && !e.contains("s0"), "{e}");
     let e = err_of("s0 = 0.0\nalpha = 0.0\nbeacon_bonus = 0.0\n[observation]\nscale = \"normalized\"");
     assert!(e.contains("observation.scale") && e.contains("divided"), "{e}");
     // The paper's defaults are far inside every bound.
@@ -114,5 +119,19 @@ fn a_bad_value_names_the_file_only_when_the_file_holds_it() {
     for o in ["", "kappa = 1.0"] {
         let e = Config::load(Some(&bad), over(o)).unwrap_err().to_string();
         assert!(e.contains(&format!("{}: key `max_ticks`", bad.display())) && e.contains("-3"), "{e}");
+    }
+}
+
+/// A number or boolean where a choice of words belongs is answered with the words.
+#[test]
+fn a_choice_given_a_number_names_the_words() {
+    for (text, key, words) in [
+        ("diffusion = 3", "diffusion", "`moore8` or `vonneumann4`"),
+        ("run_end = true", "run_end", "`report` or `mark_missed`"),
+        ("[env]\nturns = 1.5", "env.turns", "`simultaneous` or `sequential`"),
+        ("[observation]\nscale = 3", "observation.scale", "`raw` or `normalized`"),
+    ] {
+        let e = err_of(text);
+        assert!(e.contains(&format!("key `{key}`")) && e.contains(words) && !e.contains("unit variant"), "{e}");
     }
 }

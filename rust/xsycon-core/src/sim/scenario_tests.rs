@@ -346,3 +346,25 @@ fn hotspot_arrivals_follow_the_intensity() {
     }
     assert!(seen > 1000);
 }
+
+#[test]
+fn a_beacon_placed_at_run_time_keeps_phi_de_within_float32() {
+    // Found by fuzzing (fuzz/config_run): a strength of f64::MAX was finite, so it was
+    // taken, and phi_de reached inf, which float32 observations turn into inf and NaN.
+    let mut sim = quiet(1, "");
+    let err = sim.set_placed_beacon(0, 0, f64::MAX).unwrap_err().to_string();
+    assert!(err.contains("beacon at (0, 0)") && err.contains("float32"), "{err}");
+    // The message gives the largest total that fits: that much is taken, in two beacons,
+    // and then a third on top of it is refused, since the bound is on their sum.
+    let most: f64 = err.rsplit("at most ").next().unwrap().trim_end_matches(" in all)").parse().unwrap();
+    assert!(most > 1e30, "{err}");
+    sim.set_placed_beacon(0, 0, most * 0.49).unwrap();
+    sim.set_placed_beacon(1, 0, most * 0.49).unwrap();
+    assert!(sim.set_placed_beacon(2, 0, most * 0.1).is_err());
+    // Replacing a beacon counts its new strength, not both.
+    sim.set_placed_beacon(1, 0, most * 0.5).unwrap();
+    for _ in 0..50 {
+        sim.step();
+    }
+    assert!(sim.phi_de().iter().all(|v| (*v as f32).is_finite()));
+}
