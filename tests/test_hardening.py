@@ -54,6 +54,8 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["run", "--set", "kappa"], ["--set", "key=value"]),
         (["run", "--set", "kappa=1", "--set", "kappa.x=2"], ["kappa"]),
         (["run", "--set", "kapa=1"], ["did you mean `kappa`?"]),
+        (["run", "--set", "diffusion=4"], ["diffusion", "integer `4`", "`moore8` or `vonneumann4`"]),
+        (["run", "--set", "sensing.noise=1e200"], ["sensing.noise", "float32"]),
         (["run", "--set", "num_carriers=-3"], ["num_carriers", "whole number"]),
         (["run", "missing.toml"], ["missing.toml"]),
         (["sweep", SWEEP, "--out", "x.csv", "--jobs", "-1"], ["--jobs"]),
