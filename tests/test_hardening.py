@@ -84,6 +84,10 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         # A FIFO stands in for /dev/null, which a finished sweep's rename would replace.
         (["sweep", SWEEP, "--out", "pipe.csv"], ["pipe.csv", "special file, not a file"]),
         (["report", "header_only.csv"], ["no runs"]),
+        (["report", "short_row.csv"], ["short_row.csv, line 2: 2 fields, the header has"]),
+        (["report", "word.csv"], ["word.csv, line 3: num_carriers = 'ten'; expected a number"]),
+        (["report", "no_metric.csv"], ["no columns service_throughput"]),
+        (["figures", "binary.csv", "--out", "figs"], ["binary.csv: not UTF-8 text"]),
         (["figures", "header_only.csv", "--out", "figs"], ["no runs"]),
         (["bench", "nope"], ["unknown benchmark"]),
         (["view", "--no-browser", "--models", "nosuch"], ["--models nosuch", "no such folder"]),
@@ -119,7 +123,16 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     ],
 )
 def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
-    (tmp_path / "header_only.csv").write_text(",".join(xs.sweep_columns(SWEEP)) + "\n")
+    columns = xs.sweep_columns(SWEEP)
+    (tmp_path / "header_only.csv").write_text(",".join(columns) + "\n")
+    (tmp_path / "short_row.csv").write_text(",".join(columns) + "\n1,2\n")
+    row = ["1"] * len(columns)
+    (tmp_path / "word.csv").write_text(
+        "\n".join([",".join(columns), ",".join(row), ",".join(row).replace("1", "ten", 1)])
+    )
+    kept = [c for c in columns if c != "service_throughput"]
+    (tmp_path / "no_metric.csv").write_text(",".join(kept) + "\n" + ",".join(["1"] * len(kept)) + "\n")
+    (tmp_path / "binary.csv").write_bytes(b"\xff\xfe\x00\x01")
     (tmp_path / "bad.toml").write_text("[env\n")
     (tmp_path / "deep.toml").write_text("kappa = " + "[" * 100_000 + "]" * 100_000 + "\n")
     for name in ("zero.zip", "zero.json", "runs.csv"):

@@ -20,32 +20,75 @@ PHASE_THRESHOLD = 0.15  # "stable": miss rate below this
 LN256 = math.log(256)
 
 
-def read_runs(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """A sweep CSV (ours) or a BehaviorSpace table (the reference) as column arrays."""
-    path = Path(path)
-    refuse_special_file(path, str(path), "a sweep CSV from `xsycon sweep` or a BehaviorSpace table")
-    with open(path, newline="") as f:
-        first = f.readline()
-    if first.startswith('"BehaviorSpace'):
-        from xsycon_env import read_reference
+#: The columns the figures and the report read from a sweep CSV, each a number in every row.
+RUN_COLUMNS = (
+    "num_carriers",
+    "p_new_de",
+    "hazard",
+    "kappa",
+    "miss_rate",
+    "service_throughput",
+    "coverage_entropy",
+    "energy_per_task",
+)
 
-        return {k: np.asarray(v) for k, v in read_reference(path).items()}
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+
+def read_runs(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """A sweep CSV (ours) or a BehaviorSpace table (the reference) as column arrays.
+    Raises ValueError naming the file (and the line) when it is neither."""
+    path = Path(path)
+    what = "a sweep CSV from `xsycon sweep` or a BehaviorSpace table"
+    expected = f"expected {what}"
+    refuse_special_file(path, str(path), what)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            first = f.readline()
+            if first.startswith('"BehaviorSpace'):
+                from xsycon_env import read_reference
+
+                return {k: np.asarray(v) for k, v in read_reference(path).items()}
+            f.seek(0)
+            reader = csv.reader(f)
+            header = next(reader, [])
+            _check_header(path, header, expected)
+            rows = []
+            for row in reader:
+                if len(row) != len(header):
+                    raise ValueError(f"{path}, line {reader.line_num}: {len(row)} fields, the header has {len(header)}")
+                rows.append(row)
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not UTF-8 text; {expected}") from None
+    except csv.Error as e:
+        raise ValueError(f"{path}: not a CSV ({e}); {expected}") from None
     if not rows:
-        raise ValueError(f"{path}: no runs in it (expected a sweep CSV from `xsycon sweep`, with rows)")
-    missing = [c for c in ("num_carriers", "p_new_de", "hazard", "kappa", "miss_rate") if c not in rows[0]]
-    if missing:
-        raise ValueError(
-            f"{path}: not a sweep CSV (no columns {', '.join(missing)}); expected the output of `xsycon sweep`"
-        )
+        raise ValueError(f"{path}: no runs in it ({expected}, with rows)")
     out = {}
-    for k in rows[0]:
+    for j, k in enumerate(header):
+        column = [r[j] for r in rows]
         try:
-            out[k] = np.array([float(r[k]) for r in rows])
+            out[k] = np.array([float(v) for v in column])
         except ValueError:
-            out[k] = np.array([r[k] for r in rows])
+            if k in RUN_COLUMNS:
+                i, v = next((i, v) for i, v in enumerate(column) if not _is_number(v))
+                raise ValueError(f"{path}, line {i + 2}: {k} = {v!r}; expected a number") from None
+            out[k] = np.array(column)
     return out
+
+
+def _check_header(path: Path, header: list[str], expected: str) -> None:
+    missing = [c for c in RUN_COLUMNS if c not in header]
+    if len(missing) == len(RUN_COLUMNS):
+        raise ValueError(f"{path}: not a sweep CSV (its first line names none of its columns); {expected}")
+    if missing:
+        raise ValueError(f"{path}: not a sweep CSV (no columns {', '.join(missing)}); {expected}")
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def select(runs: dict[str, np.ndarray], **where: float) -> np.ndarray:
