@@ -16,6 +16,7 @@ senses a field is ``climb``), and the tree is fitted to predict that label.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +99,34 @@ def behaviour_actions(labels: np.ndarray, best: np.ndarray) -> np.ndarray:
     return actions
 
 
+def check_tree(where: str, nodes: Any) -> None:
+    """Raise ValueError naming ``where`` and the node unless ``nodes`` is a tree as
+    :func:`distill` writes it: leaves with a behaviour, splits with a feature, a finite
+    threshold and two children after them (so every walk from the root ends at a leaf)."""
+    if not isinstance(nodes, list) or not nodes:
+        raise ValueError(f'{where}: "nodes": expected a non-empty list of nodes, as `xsycon distill` writes')
+    for i, n in enumerate(nodes):
+
+        def bad(what: str, i: int = i) -> ValueError:
+            return ValueError(f"{where}: node {i}: {what}")
+
+        if not isinstance(n, dict):
+            raise bad("expected an object")
+        if "behaviour" in n:
+            if n["behaviour"] not in BEHAVIOURS:
+                raise bad(f"behaviour {n['behaviour']!r}: expected one of {', '.join(BEHAVIOURS)}")
+            continue
+        if n.get("feature") not in FEATURES:
+            raise bad(f"feature {n.get('feature')!r}: expected one of {', '.join(FEATURES)} (or a behaviour)")
+        t = n.get("threshold")
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t):
+            raise bad(f"threshold {t!r}: expected a finite number")
+        for side in ("left", "right"):
+            c = n.get(side)
+            if isinstance(c, bool) or not isinstance(c, int) or not i < c < len(nodes):
+                raise bad(f"{side} {c!r}: expected the index of a later node, below {len(nodes)}")
+
+
 class DistilledPolicy:
     """A distilled rule (the JSON of :func:`distill`) as a policy over observations."""
 
@@ -113,7 +142,8 @@ class DistilledPolicy:
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
             raise ValueError(f'policy {self.path}: not a distilled rule (expected "format": "{FORMAT}")')
         self.doc = doc
-        nodes = doc["nodes"]
+        nodes = doc.get("nodes")
+        check_tree(f"policy {self.path}", nodes)
         self.feature = np.array([FEATURES.index(n["feature"]) if "feature" in n else -1 for n in nodes])
         self.threshold = np.array([n.get("threshold", 0.0) for n in nodes], dtype=np.float64)
         self.left = np.array([n.get("left", -1) for n in nodes])

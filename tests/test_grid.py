@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from collections import deque
@@ -14,7 +15,15 @@ import numpy as np
 import pytest
 
 import xsycon_env as xs
-from baselines.distill import BEHAVIOURS, DistilledPolicy, behaviour_actions, behaviour_labels, features
+from baselines.distill import (
+    BEHAVIOURS,
+    FEATURES,
+    FORMAT,
+    DistilledPolicy,
+    behaviour_actions,
+    behaviour_labels,
+    features,
+)
 from baselines.evaluate import run_episodes
 from baselines.grid_eval import grid_settings, paired, read_grid, run_grid
 from baselines.oracle import completion_times
@@ -352,3 +361,29 @@ def test_bad_rule_files_are_named(tmp_path):
         DistilledPolicy(p)
     with pytest.raises(FileNotFoundError, match="no such file"):
         DistilledPolicy(tmp_path / "none.json")
+    # The right format with a broken tree: named by node, never a KeyError or a walk that
+    # does not end (a child pointing back up).
+    leaf = {"behaviour": "climb"}
+    split = {"feature": FEATURES[0], "threshold": 0.5, "left": 1, "right": 2}
+    for nodes, words in [
+        (None, '"nodes": expected a non-empty list'),
+        ([], '"nodes": expected a non-empty list'),
+        ([3], "node 0: expected an object"),
+        ([{"behaviour": "fly"}], "node 0: behaviour 'fly'"),
+        ([{**split, "feature": "x"}, leaf, leaf], "node 0: feature 'x'"),
+        ([{**split, "threshold": float("nan")}, leaf, leaf], "node 0: threshold nan"),
+        ([{**split, "threshold": "1"}, leaf, leaf], "node 0: threshold '1'"),
+        ([{**split, "left": 0}, leaf, leaf], "node 0: left 0: expected the index of a later node"),
+        ([{**split, "right": 3}, leaf, leaf], "node 0: right 3"),
+        ([{**split, "right": True}, leaf, leaf], "node 0: right True"),
+    ]:
+        p.write_text(json.dumps({"format": FORMAT, "nodes": nodes}))
+        with pytest.raises(ValueError, match=re.escape(words)):
+            DistilledPolicy(p)
+    # A well-formed tree still loads and walks: de_here <= 0.5 goes left, to climb.
+    p.write_text(
+        json.dumps({"format": FORMAT, "nodes": [{**split, "feature": "de_here"}, leaf, {"behaviour": "stay"}]})
+    )
+    obs = np.zeros((2, 21), dtype=np.float32)
+    obs[1, 0] = 1.0
+    assert DistilledPolicy(p).behaviours(obs)[0].tolist() == [BEHAVIOURS.index("climb"), BEHAVIOURS.index("stay")]
