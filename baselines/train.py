@@ -141,7 +141,9 @@ def read_tables(path: Path, tables: set[str], overrides: dict[str, Any] | None =
     if overrides:
         example = "env" if "env" in tables else min(tables)
         for k, v in overrides.items():
-            if k not in tables or not isinstance(v, dict):
+            if k in tables and not isinstance(v, dict):
+                raise ValueError(f"overrides of {path}: `{k}` is a table; set one of its keys, as {k}.KEY=VALUE")
+            if k not in tables:
                 raise ValueError(
                     f"overrides of {path}: `{k}` is not a table of it; expected a key of one of {expected}, "
                     f"as TABLE.KEY (e.g. {example}.{k})"
@@ -225,6 +227,11 @@ def env_config(cfg: dict[str, Any]):
     env = dict(cfg.get("env", {}))
     base = env.pop("base", None)
     base_path = (cfg["_path"].parent / base) if base else None
+    if base_path is not None and not base_path.exists():
+        raise FileNotFoundError(
+            f"{cfg['_path']}: [env] base = {base!r}: no such file ({base_path}); "
+            "expected an env config TOML, relative to the training file"
+        )
     try:
         return load_config(base_path, **env)
     except ConfigError as e:  # a key of [env] (or of its base, which the message names)

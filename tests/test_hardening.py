@@ -84,6 +84,11 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         # A FIFO stands in for /dev/null, which a finished sweep's rename would replace.
         (["sweep", SWEEP, "--out", "pipe.csv"], ["pipe.csv", "special file, not a file"]),
         (["report", "header_only.csv"], ["no runs"]),
+        (
+            ["sweep", "nobase_sweep.toml", "--out", "x.csv"],
+            ['nobase_sweep.toml: `sweep.base` = "gone.toml": no such file'],
+        ),
+        (["train", "nobase_train.toml"], ["nobase_train.toml: [env] base = 'gone.toml': no such file"]),
         (["report", "short_row.csv"], ["short_row.csv, line 2: 2 fields, the header has"]),
         (["report", "word.csv"], ["word.csv, line 3: num_carriers = 'ten'; expected a number"]),
         (["report", "no_metric.csv"], ["no columns service_throughput"]),
@@ -98,6 +103,7 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["train", "bad.toml"], ["bad.toml: not valid TOML"]),
         (["train", TRAIN, "--set", "env.max_ticks=-1"], ["ppo_baseline.toml: [env] key `max_ticks`"]),
         (["train", TRAIN, "--set", "kappa=1.6"], ["`kappa` is not a table of it", "env.kappa"]),
+        (["train", TRAIN, "--set", "env=3"], ["`env` is a table; set one of its keys, as env.KEY=VALUE"]),
         (["train", TRAIN, "--set", "ppo.gamma=1.5"], ["[ppo] gamma: expected a number from 0 to 1, got 1.5"]),
         (
             ["sweep", SWEEP, "--out", "x.csv", "--set", "kapa=3"],
@@ -133,6 +139,8 @@ def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
     kept = [c for c in columns if c != "service_throughput"]
     (tmp_path / "no_metric.csv").write_text(",".join(kept) + "\n" + ",".join(["1"] * len(kept)) + "\n")
     (tmp_path / "binary.csv").write_bytes(b"\xff\xfe\x00\x01")
+    (tmp_path / "nobase_sweep.toml").write_text('[sweep]\nbase = "gone.toml"\nseeds = 1\n')
+    (tmp_path / "nobase_train.toml").write_text('[env]\nbase = "gone.toml"\n[train]\ntotal_timesteps = 100\n')
     (tmp_path / "bad.toml").write_text("[env\n")
     (tmp_path / "deep.toml").write_text("kappa = " + "[" * 100_000 + "]" * 100_000 + "\n")
     for name in ("zero.zip", "zero.json", "runs.csv"):

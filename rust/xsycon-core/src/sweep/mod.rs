@@ -88,7 +88,13 @@ impl SweepSpec {
                 "base" => {
                     let rel = value.as_str().ok_or_else(|| named(&"`sweep.base` must be a path string"))?;
                     let path = dir.join(rel);
-                    base = read_toml(&path)?;
+                    base = read_toml(&path).map_err(|e| match e {
+                        Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => named(&format!(
+                            "`sweep.base` = \"{rel}\": no such file ({}); expected a config TOML, relative to the sweep file",
+                            path.display()
+                        )),
+                        e => e,
+                    })?;
                     crate::scenario::resolve_files(&mut base, path.parent().unwrap_or(Path::new(".")));
                 }
                 "seeds" | "seed_start" | "grid" => {}

@@ -91,6 +91,8 @@ fn a_damaged_middle_row_is_an_error_not_a_silent_skip() {
 fn seeds_and_grids_are_checked_before_anything_is_allocated() {
     assert!(err("[sweep]\nseeds = []\n").contains("empty list"));
     assert!(err("[sweep]\nseeds = [1, 2, 1]\n").contains("seed 1 twice"));
+    let e = err("[sweep]\nbase = \"no_such_base.toml\"\nseeds = 1\n");
+    assert!(e.contains("`sweep.base` = \"no_such_base.toml\": no such file") && !e.contains("os error"), "{e}");
     assert!(err("[sweep]\nseeds = 2\n[sweep.grid]\nkappa = [0.5, 0.50]\n").contains("twice"));
     assert!(err("[sweep]\nseeds = 9223372036854775807\n").contains("more than one sweep may have"));
     let e = err("[sweep]\nseeds = 5000000\n[sweep.grid]\nkappa = [0.5, 0.8, 1.2, 1.6]\n");
