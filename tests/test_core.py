@@ -34,6 +34,9 @@ def test_defaults_are_the_paper_file():
         ({"service_radius": -1.0}, ["service_radius", ">= 0"]),
         ({"diffusion": "moore9"}, ["diffusion", "moore8", "vonneumann4"]),
         ({"reward": {"tema": True}}, ["tema"]),
+        # A key given a value and keys of its own (a pyo3 panic before; found by fuzzing).
+        ({"reward": 5, "reward.team": True}, ["`reward` is given both a value and keys of its own"]),
+        ({"diffusion": 3}, ["diffusion", "integer `3`", "`moore8` or `vonneumann4`"]),
     ],
 )
 def test_bad_config_is_a_value_error_naming_the_key(overrides, words):

@@ -84,6 +84,7 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         # A FIFO stands in for /dev/null, which a finished sweep's rename would replace.
         (["sweep", SWEEP, "--out", "pipe.csv"], ["pipe.csv", "special file, not a file"]),
         (["report", "header_only.csv"], ["no runs"]),
+        (["sweep", "value_and_keys.toml", "--out", "x.csv"], ["`reward` is given both a value and keys of its own"]),
         (
             ["sweep", "nobase_sweep.toml", "--out", "x.csv"],
             ['nobase_sweep.toml: `sweep.base` = "gone.toml": no such file'],
@@ -139,6 +140,9 @@ def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
     kept = [c for c in columns if c != "service_throughput"]
     (tmp_path / "no_metric.csv").write_text(",".join(kept) + "\n" + ",".join(["1"] * len(kept)) + "\n")
     (tmp_path / "binary.csv").write_bytes(b"\xff\xfe\x00\x01")
+    (tmp_path / "value_and_keys.toml").write_text(
+        '[sweep]\nseeds = 1\n[sweep.grid]\nreward = [1]\n"reward.team" = [true]\n'
+    )
     (tmp_path / "nobase_sweep.toml").write_text('[sweep]\nbase = "gone.toml"\nseeds = 1\n')
     (tmp_path / "nobase_train.toml").write_text('[env]\nbase = "gone.toml"\n[train]\ntotal_timesteps = 100\n')
     (tmp_path / "bad.toml").write_text("[env\n")

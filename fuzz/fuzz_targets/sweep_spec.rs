@@ -19,7 +19,7 @@ fuzz_target!(|data: &[u8]| {
     let overrides: Result<Vec<_>, _> = sets.lines().map(parse_override).collect();
     if let Ok(items) = overrides {
         if !items.is_empty() {
-            match spec.with_overrides(overrides_table(items)) {
+            match overrides_table(items).and_then(|t| spec.with_overrides(t)) {
                 Ok(s) => spec = s,
                 Err(_) => return,
             }

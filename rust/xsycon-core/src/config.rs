@@ -185,23 +185,35 @@ pub fn parse_override(text: &str) -> Result<(String, toml::Value)> {
     Ok((key, value))
 }
 
-/// Turn dotted-key overrides into a nested table.
-pub fn overrides_table<I: IntoIterator<Item = (String, toml::Value)>>(items: I) -> toml::Table {
+/// Turn dotted-key overrides into a nested table. Later keys win, and tables given twice
+/// (`reward.team` and `reward = {..}`) merge; a key that is set to a value and also given
+/// keys of its own (`reward = 5` and `reward.team`) is refused, naming both.
+pub fn overrides_table<I: IntoIterator<Item = (String, toml::Value)>>(items: I) -> Result<toml::Table> {
+    fn merge(base: &mut toml::Table, over: toml::Table, key: &str, at: &str) -> Result<()> {
+        for (k, v) in over {
+            let here = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+            match (base.get_mut(&k), v) {
+                (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o, key, &here)?,
+                (Some(toml::Value::Table(_)), _) | (Some(_), toml::Value::Table(_)) => {
+                    return Err(Error::config(format!(
+                        "key `{key}`: `{here}` is given both a value and keys of its own"
+                    )))
+                }
+                (_, v) => {
+                    base.insert(k, v);
+                }
+            }
+        }
+        Ok(())
+    }
     let mut table = toml::Table::new();
     for (key, value) in items {
-        let mut parts: Vec<&str> = key.split('.').collect();
-        let last = parts.pop().unwrap_or_default().to_string();
-        let mut node = &mut table;
-        for part in parts {
-            node = node
-                .entry(part.to_string())
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-                .as_table_mut()
-                .expect("override path is a table");
-        }
-        node.insert(last, value);
+        let nested =
+            key.rsplit('.').fold(value, |v, part| toml::Value::Table(toml::Table::from_iter([(part.to_string(), v)])));
+        let toml::Value::Table(nested) = nested else { unreachable!("a fold over at least one part") };
+        merge(&mut table, nested, &key, "")?;
     }
-    table
+    Ok(table)
 }
 
 /// The text of a TOML file, refused in one line naming it if it is not text or longer

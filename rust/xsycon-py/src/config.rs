@@ -66,7 +66,7 @@ pub(crate) fn overrides_from(overrides: Option<&Bound<'_, PyDict>>) -> PyResult<
             items.push((k, value));
         }
     }
-    Ok(xsycon_core::config::overrides_table(items))
+    xsycon_core::config::overrides_table(items).map_err(to_py_err)
 }
 
 /// A validated model configuration. Field names are SPEC's parameter names; read them

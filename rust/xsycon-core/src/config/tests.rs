@@ -59,9 +59,19 @@ fn overrides_parse_values_and_dotted_keys() {
     assert_eq!((k.as_str(), v.as_float()), ("kappa", Some(1.2)));
     let (_, v) = parse_override("diffusion=vonneumann4").unwrap();
     assert_eq!(v.as_str(), Some("vonneumann4"));
-    let t = overrides_table([parse_override("reward.team=true").unwrap()]);
+    let t = overrides_table([parse_override("reward.team=true").unwrap()]).unwrap();
     let c = Config::from_table(t).unwrap();
     assert!(c.reward.team);
+    // Tables given twice merge; later values win.
+    let items = ["reward.team=true", "reward={work=2.0}", "kappa=1", "kappa=2"].map(|o| parse_override(o).unwrap());
+    let c = Config::from_table(overrides_table(items).unwrap()).unwrap();
+    assert!(c.reward.team && c.reward.work == 2.0 && c.kappa == 2.0);
+    // A key set to a value and given keys of its own, in either order (found by fuzzing
+    // the binding: it was a panic, which aborts the Python caller).
+    for pair in [["reward=5", "reward.team=true"], ["reward.team=true", "reward=5"]] {
+        let e = overrides_table(pair.map(|o| parse_override(o).unwrap())).unwrap_err().to_string();
+        assert!(e.contains("`reward` is given both a value and keys of its own"), "{e}");
+    }
     assert!(parse_override("kappa").is_err());
 }
 

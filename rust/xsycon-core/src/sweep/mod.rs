@@ -226,7 +226,7 @@ impl SweepSpec {
             }
             let mut table = self.base.clone();
             let over =
-                crate::config::overrides_table(self.grid.iter().map(|(k, _)| k.clone()).zip(values.iter().cloned()));
+                crate::config::overrides_table(self.grid.iter().map(|(k, _)| k.clone()).zip(values.iter().cloned()))?;
             merge_tables(&mut table, over);
             let config = Config::from_table(table).map_err(|e| match e {
                 Error::Config(m) => Error::config(format!("setting {}: {m}", describe(&self.grid, &values))),
