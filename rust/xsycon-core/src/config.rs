@@ -228,8 +228,6 @@ pub fn read_toml(path: &Path) -> Result<toml::Table> {
     text.parse::<toml::Table>().map_err(|e| Error::config(format!("{}: {e}", path.display())))
 }
 
-/// serde's messages in a user's words: an unknown key names the nearest known key
-/// instead of listing all of them, and Rust type names become plain words.
 /// What the TOML reader says of a number or boolean given for a choice of words ("invalid
 /// type: unit variant, expected string only") names neither the value nor the words: this
 /// says both, reading the words from the error for an empty string in its place.
@@ -245,6 +243,8 @@ fn choice_message(doc: &toml::Value, path: &str) -> Option<String> {
     Some(format!("invalid type: {} `{given}`, expected {words} (a string)", given.type_str()))
 }
 
+/// serde's messages in a user's words: an unknown key names the nearest known key
+/// instead of listing all of them, and Rust type names become plain words.
 fn plain_serde_message(message: &str) -> String {
     // The TOML deserialiser appends "in `key`" lines; the caller names the key already.
     let message = message.lines().next().unwrap_or(message).trim();
