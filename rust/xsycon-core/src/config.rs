@@ -208,9 +208,12 @@ pub fn overrides_table<I: IntoIterator<Item = (String, toml::Value)>>(items: I) 
     }
     let mut table = toml::Table::new();
     for (key, value) in items {
-        let nested =
-            key.rsplit('.').fold(value, |v, part| toml::Value::Table(toml::Table::from_iter([(part.to_string(), v)])));
-        let toml::Value::Table(nested) = nested else { unreachable!("a fold over at least one part") };
+        // `a.b.c = v` as {a: {b: {c: v}}}, merged into the others.
+        let mut parts = key.rsplit('.');
+        let last = parts.next().unwrap_or_default().to_string();
+        let nested = parts.fold(toml::Table::from_iter([(last, value)]), |inner, part| {
+            toml::Table::from_iter([(part.to_string(), toml::Value::Table(inner))])
+        });
         merge(&mut table, nested, &key, "")?;
     }
     Ok(table)
