@@ -95,6 +95,42 @@ def test_snapshot_draws_the_world_of_that_tick(tmp_path):
     assert pa.shape != pc.shape or (pa != pc).any()
 
 
+def test_a_large_world_snapshot_draws_each_carrier_as_a_pixel(tmp_path):
+    # Past 200 x 200 a patch is under two pixels: a marker per carrier (with its edge)
+    # would paint over the field, the blocked cells and the demands. Each carrier is a
+    # pixel instead, so the cyan pixels number at most the carriers (a few more for the
+    # legend's marker; fewer where two share a pixel), where markers gave 4.6 a carrier.
+    cfg = xs.load_config(world_width=257, world_height=257, num_carriers=1600, max_active_des=40, p_new_de=1.0)
+    snapshot(cfg, 40, tmp_path / "w.png", seed=1)
+    with Image.open(tmp_path / "w.png") as im:
+        r, g, b = np.asarray(im.convert("RGB")).astype(int).transpose(2, 0, 1)
+    cyan = ((r < 120) & (g > 150) & (b > 150)).sum()
+    demand = (((r > 200) & (g < 80) & (b < 80)) | ((r > 200) & (g > 170) & (b < 80))).sum()
+    sim = xs.Simulation(cfg, seed=1)
+    sim.step(40)
+    assert 0.5 * 1600 <= cyan <= 1.2 * 1600
+    # Every demand's square stays visible: some 110 pixels of outline each here.
+    assert demand >= 40 * len(sim.demands["pxcor"]) > 0
+
+
+def test_the_made_by_line_sits_below_a_legend_under_the_axes():
+    # A snapshot's legend hangs below its axes; the command's line goes below that, not
+    # across its second row (as it did at a fixed height).
+    import matplotlib.pyplot as plt
+
+    from xsycon_env.figures import _made_by
+
+    fig, ax = plt.subplots(figsize=(7.4, 5.8))
+    for k in range(5):
+        ax.plot([0, 1], [k, 0], label=f"line {k}")
+    legend = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
+    _made_by(fig, "xsycon snapshot --tick 50 --out w.png")
+    renderer = fig.canvas.get_renderer()
+    line, box = fig.texts[-1].get_window_extent(renderer), legend.get_window_extent(renderer)
+    plt.close(fig)
+    assert line.y1 <= box.y0
+
+
 def test_a_snapshot_from_the_cli_names_its_command(tmp_path, monkeypatch, capsys):
     from xsycon_env import cli
 

@@ -131,7 +131,10 @@ def _made_by(fig: Any, made_by: str) -> dict[str, Any]:
     savefig keywords that also put it in the PNG's Description."""
     if not made_by:
         return {}
-    fig.text(0.01, -0.02, f"made by: {made_by}", fontsize=6, color="gray", va="top")
+    # Below everything drawn so far, a legend under the axes included, so that it
+    # overlaps none of it (the tight bounding box is in inches from the figure's foot).
+    bottom = fig.get_tightbbox(fig.canvas.get_renderer()).y0 / fig.get_figheight()
+    fig.text(0.01, min(-0.02, bottom - 0.01), f"made by: {made_by}", fontsize=6, color="gray", va="top")
     return {"metadata": {"Description": f"made by: {made_by}"}}
 
 
@@ -457,8 +460,12 @@ def snapshot(
     phi, blocked, scen = sim.phi_de, sim.blocked, sim.scenario
     h, w = phi.shape
     ext = (-(w // 2) - 0.5, w - w // 2 - 0.5, -(h // 2) - 0.5, h - h // 2 - 0.5)
-    # Markers shrink with the world so that a 129 x 129 map stays readable.
+    # Markers shrink with the world so that a 129 x 129 map stays readable. Past about
+    # 200 x 200 a patch is under two pixels: carriers are then drawn a pixel each, with no
+    # edge (their edges would paint over the field and the blocked cells), and demands
+    # keep a size that can still be seen.
     scale = min(1.0, 33.0 / max(w, h))
+    fine = w * h > 200 * 200
     fig, ax = plt.subplots(figsize=(7.4, 5.8))
     im = ax.imshow(np.log1p(phi), origin="lower", extent=ext, cmap="inferno")
     fig.colorbar(im, ax=ax, label="log(1 + phi_de)")
@@ -477,7 +484,7 @@ def snapshot(
         ax.plot([], [], "-", color="white", label="arrival intensity")
     d = sim.demands
     first = d["t_first"] >= 0
-    size = 70 * scale
+    size = max(70 * scale, 20.0) if fine else 70 * scale
     for sel, colour, label in ((~first, "red", "demand, no contact yet"), (first, "gold", "demand, beacon on")):
         ax.scatter(
             d["pxcor"][sel],
@@ -486,7 +493,7 @@ def snapshot(
             s=size,
             facecolors="none",
             edgecolors=colour,
-            linewidths=2 * scale + 0.3,
+            linewidths=1.0 if fine else 2 * scale + 0.3,
             label=label,
         )
     c = sim.carriers
@@ -508,6 +515,9 @@ def snapshot(
             label="carrier (colour: charge)",
         )
         fig.colorbar(pts, ax=ax, label="charge (share of capacity)", location="left", fraction=0.04, pad=0.2)
+    elif fine:
+        ax.plot(c[~failed, 0], c[~failed, 1], ",", color="cyan")
+        ax.scatter([], [], s=18, c="cyan", edgecolors="k", linewidths=0.3, label=f"carrier ({len(c)}, a pixel each)")
     else:
         ax.scatter(
             c[~failed, 0], c[~failed, 1], s=16 * scale + 2, c="cyan", edgecolors="k", linewidths=0.3, label="carrier"
