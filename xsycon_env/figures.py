@@ -517,7 +517,8 @@ def snapshot(
         fig.colorbar(pts, ax=ax, label="charge (share of capacity)", location="left", fraction=0.04, pad=0.2)
     elif fine:
         ax.plot(c[~failed, 0], c[~failed, 1], ",", color="cyan")
-        ax.scatter([], [], s=18, c="cyan", edgecolors="k", linewidths=0.3, label=f"carrier ({len(c)}, a pixel each)")
+        label = f"carrier ({(~failed).sum()}, a pixel each)"
+        ax.scatter([], [], s=18, c="cyan", edgecolors="k", linewidths=0.3, label=label)
     else:
         ax.scatter(
             c[~failed, 0], c[~failed, 1], s=16 * scale + 2, c="cyan", edgecolors="k", linewidths=0.3, label="carrier"
