@@ -8,6 +8,11 @@ use crate::error::{Error, Result};
 /// Largest value an output written as float32 (observations, rewards) may reach.
 const F32_LIMIT: f64 = f32::MAX as f64 / 16.0;
 
+/// Whether an output bounded by `bound` stays within float32's range.
+fn fits_f32(bound: f64) -> bool {
+    bound.is_finite() && bound <= F32_LIMIT
+}
+
 impl Config {
     /// The largest source a demand writes in one tick (SPEC 4.4): s0 + alpha u_max + beacon_bonus.
     pub fn max_demand_source(&self) -> f64 {
@@ -69,7 +74,7 @@ impl Config {
     /// The error gives the largest total that fits.
     pub fn check_placed_strength(&self, placed: f64) -> std::result::Result<(), String> {
         let bound = self.sensed_phi_de_bound(placed);
-        if bound.is_finite() && bound <= F32_LIMIT {
+        if fits_f32(bound) {
             return Ok(());
         }
         let fits = F32_LIMIT / self.observation_scales().0 - self.noise_bound();
@@ -87,7 +92,7 @@ impl Config {
     /// its range (they would turn into inf and then NaN in a learner).
     pub(super) fn check_output_bounds(&self) -> Result<()> {
         let too_big = |key: &str, value: f64, what: &str, bound: f64| -> Result<()> {
-            if bound.is_finite() && bound <= F32_LIMIT {
+            if fits_f32(bound) {
                 Ok(())
             } else {
                 Err(Error::config(format!(
