@@ -113,6 +113,16 @@ def test_a_large_world_snapshot_draws_each_carrier_as_a_pixel(tmp_path):
     assert demand >= 40 * len(sim.demands["pxcor"]) > 0
 
 
+def test_a_snapshot_named_without_a_suffix_is_written_under_that_name(tmp_path):
+    # matplotlib appends ".png" to a name without a suffix, so `--out world` wrote
+    # world.png while the command said "wrote world" (and `--out /dev/full` wrote a
+    # /dev/full.png instead of failing). The file is the one named.
+    out = snapshot(xs.load_config(), 5, tmp_path / "world", seed=1)
+    assert out == tmp_path / "world" and sorted(p.name for p in tmp_path.iterdir()) == ["world"]
+    with Image.open(out) as im:
+        assert im.format == "PNG"
+
+
 def test_the_made_by_line_sits_below_a_legend_under_the_axes():
     # A snapshot's legend hangs below its axes; the command's line goes below that, not
     # across its second row (as it did at a fixed height).

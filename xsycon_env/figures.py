@@ -141,8 +141,12 @@ def _made_by(fig: Any, made_by: str) -> dict[str, Any]:
 def save_figure(fig: Any, path: str | os.PathLike[str], **savefig_kwargs: Any) -> Path:
     """``fig.savefig(path, **savefig_kwargs)``, then the figure is closed. A write that
     fails on a full disk raises an OSError without a file name; it is raised again
-    naming ``path``, so the command's one-line error says which file."""
+    naming ``path``, so the command's one-line error says which file. A path without a
+    suffix is written as PNG under that very name (matplotlib would otherwise write
+    ``path.png``, a file the caller never named)."""
     path = Path(path)
+    if not path.suffix:
+        savefig_kwargs.setdefault("format", "png")
     try:
         fig.savefig(path, **savefig_kwargs)
     except OSError as e:
