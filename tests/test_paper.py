@@ -66,6 +66,13 @@ def test_figures_are_valid_pngs_with_the_right_data(small_sweep, tmp_path):
         assert float(r["stable_share"]) == pytest.approx((runs["miss_rate"][sel] < 0.15).mean())
 
 
+def test_figures_refuse_an_out_that_is_a_file(small_sweep, tmp_path):
+    # Before any figure is drawn: it was a bare "File exists" from the first mkdir.
+    (tmp_path / "figs").write_text("not a folder")
+    with pytest.raises(ValueError, match="figs: not a folder; expected a folder"):
+        make_figures(small_sweep, tmp_path / "figs")
+
+
 def test_figures_place_the_reference_beside_ours(small_sweep, tmp_path, reference_path):
     paths = make_figures(small_sweep, tmp_path, reference=reference_path)
     names = {p.name for p in paths}

@@ -408,9 +408,11 @@ def make_figures(
 
     from xsycon_env.progress import advance
 
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out}: not a folder; expected a folder for the figures (made if missing)")
     ours = read_runs(runs_csv)
     ref = read_runs(reference) if reference else None
-    out = Path(out_dir)
     by = f"xsycon figures {runs_csv} --out {out_dir}" + (f" --reference {reference}" if reference else "")
     jobs = [
         lambda: miss_vs_kappa(ours, ref, out, made_by=by),
