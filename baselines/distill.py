@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from baselines.policies import BLOCKED, CARRIERS, CROWDED, PHI_DE, PHI_HZ
-from xsycon_env.files import refuse_special_file
+from xsycon_env.files import refuse_special_file, write_text
 
 #: Behaviours (leaf labels), in label order.
 BEHAVIOURS = ("stay", "climb", "north", "east", "south", "west", "sidestep", "wander")
@@ -306,5 +306,5 @@ def distill(
     }
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(doc, indent=1) + "\n")
+    write_text(out, json.dumps(doc, indent=1) + "\n")
     return doc

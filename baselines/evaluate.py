@@ -8,6 +8,7 @@ from typing import Any
 from baselines.saving import write_csv
 from xsycon_env import config_path
 from xsycon_env.figures import command_line
+from xsycon_env.files import write_text
 from xsycon_env.stats import mean_ci
 
 #: Reported metrics, in table order, with their units. The Markdown table uses the same
@@ -195,7 +196,7 @@ def evaluate(
         out.parent.mkdir(parents=True, exist_ok=True)
         write_csv(out.with_suffix(".csv"), list(rows[0]), rows)
         made_by = f"Made by: `{command}`\n\n" if command else ""
-        out.with_suffix(".md").write_text(made_by + markdown(summary))
+        write_text(out.with_suffix(".md"), made_by + markdown(summary))
     return rows, summary
 
 
@@ -240,7 +241,7 @@ def grid_cli(args: Any) -> int:
         local = [p for p in ["greedy", *others] if p != "oracle"]
         text += "\nAgainst the full-information oracle (policy / oracle, on the oracle's episodes):\n\n"
         text += gap_markdown(rows, local)
-    Path(args.out).with_suffix(".md").write_text(f"Made by: `{command}`\n\n" + text)
+    write_text(Path(args.out).with_suffix(".md"), f"Made by: `{command}`\n\n" + text)
     print(text)
     if others:
         print(f"wrote {heatmaps(rows, others, Path(args.out).with_suffix('.png'), command)}")

@@ -18,6 +18,8 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
+from xsycon_env.files import output_folder
+
 LOCK_NAME = "run.lock"
 
 
@@ -27,7 +29,7 @@ def held(folder: Path, what: str, lock_name: str = LOCK_NAME) -> Iterator[Path]:
     message if another holds it (a ValueError, before anything is written)."""
     from filelock import FileLock, Timeout
 
-    folder.mkdir(parents=True, exist_ok=True)
+    output_folder(folder, f"a folder for the {what}'s files (made if missing)")
     lock = FileLock(str(folder / lock_name), timeout=0)
     try:
         lock.acquire()

@@ -41,6 +41,7 @@ import tomllib
 
 from baselines.run_folder import held
 from baselines.train import NUMBER_RULES, load_training_config, number_error, read_tables, whole
+from xsycon_env.files import write_text
 
 STUDY_KEYS = {"budget", "seeds", "eval_every", "eval_episodes", "eval_seed", "out_dir"}
 ARM_KEYS = {"name", "config", "env", "vec", "ppo", "train", "distribution"}
@@ -273,7 +274,7 @@ def _run_study(study: dict[str, Any], out: Path, progress: bool) -> Path:
                 {"policy": policy, **values, "seconds": round(time.perf_counter() - t0, 1)},
             )
     curves, refs = _read_csv(curves_csv), {r["policy"]: r for r in _read_csv(refs_csv)}
-    (out / "study.md").write_text(study_markdown(study, curves, refs))
+    write_text(out / "study.md", study_markdown(study, curves, refs))
     learning_curves(study, curves, refs, out / "learning_curves.png")
     return out
 

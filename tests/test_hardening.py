@@ -8,6 +8,7 @@ import os
 import re
 import shlex
 import signal
+import stat
 import subprocess
 import sys
 import time
@@ -127,6 +128,10 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["eval", "--policy", "zero.zip"], ["policy zero.zip", "special file, not a file", "model.zip"]),
         (["eval", "--policy", "zero.json"], ["policy zero.json", "special file, not a file", "distilled rule"]),
         (["distill", "zero.zip", "--out", "r.json"], ["policy zero.zip", "special file, not a file"]),
+        # A file where an output folder belongs: mkdir said only "File exists" (theory's
+        # after its runs).
+        (["theory", "--out", "afile"], ["afile: not a folder; expected a folder for the figure"]),
+        (["train", TRAIN, "--out", "afile"], ["afile: not a folder; expected a folder for the training run"]),
     ],
 )
 def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
@@ -150,6 +155,7 @@ def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
     for name in ("zero.zip", "zero.json", "runs.csv"):
         (tmp_path / name).symlink_to("/dev/zero")
     os.mkfifo(tmp_path / "pipe.csv")
+    (tmp_path / "afile").write_text("not a folder")
     r = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2, (r.returncode, r.stderr)
@@ -483,22 +489,27 @@ def test_an_evaluation_table_is_written_whole_or_not_at_all(tmp_path, monkeypatc
     assert [p.name for p in tmp_path.iterdir()] == ["eval.csv"]  # no partial file left
 
 
-@pytest.mark.parametrize("what", ["run", "snapshot"])
-def test_a_write_that_fails_names_its_file_and_leaves_no_half_of_it(what, tmp_path, capsys):
-    """A full disk, as the kernel reports it: files are limited to 4 kB (RLIMIT_FSIZE), so
-    the per-demand log (some 6 kB) and the PNG (some 40 kB) fail part way, with an error
-    that carries no file name of its own."""
+@pytest.mark.parametrize("what", ["run", "snapshot", "report"])
+def test_a_write_that_fails_names_its_file_and_leaves_no_half_of_it(what, tmp_path, capsys, request):
+    """A full disk, as the kernel reports it: files are limited in size (RLIMIT_FSIZE) so
+    that the per-demand log (some 6 kB), the PNG (some 40 kB) and the report (some 1.5 kB)
+    fail part way, with an error that carries no file name of its own."""
     import resource
 
     from xsycon_env import cli
     from xsycon_env.figures import _plt
 
     _plt()  # matplotlib and its font cache loaded before the limit
-    out = tmp_path / ("events.csv" if what == "run" else "world.png")
-    argv = ["run", "--events", str(out)] if what == "run" else ["snapshot", "--tick", "3", "--out", str(out)]
+    out = tmp_path / {"run": "events.csv", "snapshot": "world.png", "report": "report.md"}[what]
+    if what == "report":
+        argv, limit = ["report", str(request.getfixturevalue("reference_path")), "--out", str(out)], 512
+    elif what == "run":
+        argv, limit = ["run", "--events", str(out)], 4096
+    else:
+        argv, limit = ["snapshot", "--tick", "3", "--out", str(out)], 4096
     soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
     previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of a kill
-    resource.setrlimit(resource.RLIMIT_FSIZE, (4096, hard))
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, hard))
     try:
         code = cli.main(argv)
     finally:
@@ -508,6 +519,21 @@ def test_a_write_that_fails_names_its_file_and_leaves_no_half_of_it(what, tmp_pa
     assert code == 2, err
     assert err[-1] == f"xsycon {what}: {out}: File too large", err
     assert not out.exists(), "no half file is left (the PNG's is removed by Pillow)"
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="making a character device takes root (CI runs as root)")
+def test_a_device_named_as_the_log_is_written_to_and_kept(tmp_path, capsys):
+    """`xsycon run --events /dev/full` used to delete /dev/full: a failed log is removed so
+    that no half of it is left, and the device was taken for one. A copy of /dev/full
+    (character device 1, 7: every write fails with ENOSPC) stands in for it."""
+    from xsycon_env import cli
+
+    full = tmp_path / "full"
+    os.mknod(full, 0o666 | stat.S_IFCHR, os.makedev(1, 7))
+    code = cli.main(["run", "--set", "max_ticks=300", "--events", str(full)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err[-1] == f"xsycon run: {full}: No space left on device", err
+    assert stat.S_ISCHR(os.lstat(full).st_mode), "the device is still there"
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,5 @@
-"""The `xsycon` command line: run, sweep, validate, render, snapshot, view, train, eval, study, figures."""
+"""The `xsycon` command line: every command the package offers, one subcommand each (the
+list under `xsycon --help`); the commands themselves are in `commands.py`."""
 
 from __future__ import annotations
 
@@ -52,7 +53,12 @@ class Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from xsycon_env import __version__
 
-    p = Parser(prog="xsycon", description=__doc__)
+    p = Parser(
+        prog="xsycon",
+        description="The X-SYCON swarm model: runs, sweeps and their validation, the paper's "
+        "figures and findings, rendering and the live view, training, evaluation and studies "
+        "of learned policies.",
+    )
     p.add_argument("--version", action="version", version=f"xsycon {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     seed = whole(0, SEED_MAX)
@@ -289,8 +295,9 @@ def main(argv: list[str] | None = None) -> int:
         if os.environ.get("XSYCON_DEBUG"):
             raise
         message = str(e) or type(e).__name__
-        if isinstance(e, OSError) and e.filename and e.strerror:
-            message = f"{e.filename}: {e.strerror}"
+        if isinstance(e, OSError) and e.strerror:
+            # "[Errno 28] No space left on device" reads as "No space left on device".
+            message = f"{e.filename}: {e.strerror}" if e.filename else e.strerror
         if isinstance(e, ImportError):
             message = missing_extra(e) or message
         print(f"{prefix}: {message.splitlines()[0] if message else message}", file=sys.stderr)

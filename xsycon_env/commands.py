@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from xsycon_env.config import parse_set
+from xsycon_env.files import remove_written, write_text
 
 
 def _config(path: str | None, sets: list[str] | None):
@@ -63,8 +64,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 events.close()
             if not logged:
                 # Stopped (Ctrl-C, a full disk) before the log was whole: no empty or half
-                # log is left behind.
-                Path(args.events).unlink(missing_ok=True)
+                # log is left behind (and a device named as the log stays).
+                remove_written(args.events)
     return 0
 
 
@@ -179,7 +180,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     text = "\n".join(lines)
     print(text)
     if args.markdown:
-        Path(args.markdown).write_text(text + "\n")
+        write_text(args.markdown, text + "\n")
     if args.detail:
         with open(args.detail, "w", newline="") as f:
             w = csv.writer(f)
@@ -358,7 +359,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     text = report(args.runs, args.reference)
     print(text)
     if args.out:
-        Path(args.out).write_text(text)
+        write_text(args.out, text)
     return 0
 
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from xsycon_env.config import scenario_tables
-from xsycon_env.files import refuse_special_file
+from xsycon_env.files import output_folder, refuse_special_file
 from xsycon_env.stats import mean_ci
 
 BASELINE = {"num_carriers": 25, "hazard": 0.15, "p_new_de": 0.03}
@@ -408,9 +408,7 @@ def make_figures(
 
     from xsycon_env.progress import advance
 
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"{out}: not a folder; expected a folder for the figures (made if missing)")
+    out = output_folder(out_dir, "a folder for the figures (made if missing)", make=False)
     ours = read_runs(runs_csv)
     ref = read_runs(reference) if reference else None
     by = f"xsycon figures {runs_csv} --out {out_dir}" + (f" --reference {reference}" if reference else "")

@@ -1,5 +1,6 @@
 """The files a user names: TOML read within the core's limit on a text file's length,
-and devices refused where a file is read (``/dev/zero`` would be read forever)."""
+devices refused where a file is read (``/dev/zero`` would be read forever), and output
+folders and text files whose errors name them."""
 
 from __future__ import annotations
 
@@ -36,3 +37,40 @@ def refuse_special_file(path: str | os.PathLike[str], what: str, expected: str) 
         return
     if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) or stat.S_ISSOCK(mode):
         raise ValueError(f"{what}: a device or other special file, not a file; expected {expected}")
+
+
+def output_folder(path: str | os.PathLike[str], expected: str, make: bool = True) -> Path:
+    """``path`` as the folder a command writes into, made if missing (unless ``make`` is
+    false: the check alone, before a long job). Raises ``ValueError``
+    ``"{path}: not a folder; expected {expected}"`` if something else is there: ``mkdir``
+    would say only "File exists"."""
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{folder}: not a folder; expected {expected}")
+    if make:
+        folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def write_text(path: str | os.PathLike[str], text: str) -> None:
+    """``Path(path).write_text(text)``, with the path in the error when the write itself
+    fails (a full disk, ``/dev/full``: Python names the file only when it cannot be
+    opened), and no half of the file left behind then (:func:`remove_written`)."""
+    f = open(path, "w")  # noqa: SIM115 (closed below); a path that cannot be opened is named
+    try:
+        with f:
+            f.write(text)
+    except OSError as e:
+        remove_written(path)
+        raise type(e)(e.errno, e.strerror, str(path)) from None
+
+
+def remove_written(path: str | os.PathLike[str]) -> None:
+    """Remove what a failed or interrupted write left at ``path``, if it is a plain file:
+    never a device, a pipe or a link (``--events /dev/full`` must not delete the device)."""
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError:
+        return
+    if stat.S_ISREG(mode):
+        Path(path).unlink(missing_ok=True)

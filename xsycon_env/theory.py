@@ -92,7 +92,6 @@ def profile_report(out_dir: str, size: int = 61, ticks: int = 3000) -> tuple[str
     """The steady profile of one source for both diffusion variants at SPEC's rates,
     against the theory (K0 with l = sqrt(D / lambda)), and with the absolute leak; writes
     ``hydraulic_length.png`` into ``out_dir`` and returns (its path, a Markdown table)."""
-    from pathlib import Path
 
     import matplotlib
 
@@ -101,6 +100,10 @@ def profile_report(out_dir: str, size: int = 61, ticks: int = 3000) -> tuple[str
     from scipy.special import k0
 
     from xsycon_env.figures import save_figure
+    from xsycon_env.files import output_folder
+
+    expected = "a folder for the figure and its data (made if missing)"
+    output_folder(out_dir, expected, make=False)  # before the runs, not after
 
     rows = ["| diffusion | d | decay | l theory | l fitted | relative error |", "|---|---|---|---|---|---|"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -139,8 +142,7 @@ def profile_report(out_dir: str, size: int = 61, ticks: int = 3000) -> tuple[str
         "(made by: xsycon theory --out DIR)"
     )
     fig.tight_layout()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out_dir, expected)
     path = out / "hydraulic_length.png"
     save_figure(fig, path, dpi=120)
     import csv
