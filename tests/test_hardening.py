@@ -132,6 +132,10 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         # after its runs).
         (["theory", "--out", "afile"], ["afile: not a folder; expected a folder for the figure"]),
         (["train", TRAIN, "--out", "afile"], ["afile: not a folder; expected a folder for the training run"]),
+        # An output naming an input: the input was overwritten.
+        (["run", "bad.toml", "--events", "bad.toml"], ["--events bad.toml is the file given as config"]),
+        (["sweep", "nobase_sweep.toml", "--out", "nobase_sweep.toml", "--force"], ["--out nobase_sweep.toml is the"]),
+        (["distill", "afile", "--out", "afile"], ["--out afile is the file given as model"]),
     ],
 )
 def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
@@ -519,6 +523,25 @@ def test_a_write_that_fails_names_its_file_and_leaves_no_half_of_it(what, tmp_pa
     assert code == 2, err
     assert err[-1] == f"xsycon {what}: {out}: File too large", err
     assert not out.exists(), "no half file is left (the PNG's is removed by Pillow)"
+
+
+def test_an_output_that_is_an_input_is_refused_and_the_input_kept(tmp_path, reference_path):
+    """`xsycon report runs.csv --out runs.csv` replaced the sweep's rows with the report.
+    The same file under another name (a link) is caught too, and nothing is written."""
+    runs = tmp_path / "runs.csv"
+    runs.write_bytes(reference_path.read_bytes())
+    (tmp_path / "link.csv").symlink_to(runs)
+    for out in ("runs.csv", "link.csv", "./runs.csv"):
+        r = subprocess.run([*CLI, "report", "runs.csv", "--out", out], capture_output=True, text=True, cwd=tmp_path)
+        assert r.returncode == 2 and r.stdout == "", (r.returncode, r.stdout[:200])
+        assert r.stderr == (
+            f"xsycon report: --out {out} is the file given as runs (runs.csv), which this command reads; "
+            "expected another file (writing it would destroy the input)\n"
+        )
+    assert runs.read_bytes() == reference_path.read_bytes()
+    # Another file is written as before.
+    r = subprocess.run([*CLI, "report", "runs.csv", "--out", "report.md"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0 and (tmp_path / "report.md").read_text() + "\n" == r.stdout, r.stderr
 
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="making a character device takes root (CI runs as root)")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 
 from xsycon_env.commands import (
     cmd_bench,
@@ -248,6 +249,43 @@ def missing_extra(e: ImportError) -> str | None:
     return None
 
 
+# The options naming a file each command writes. Naming with one of them a file the same
+# command reads destroyed that input (`xsycon report runs.csv --out runs.csv` replaced the
+# sweep's rows with the report), so that is refused before anything runs.
+WRITTEN = {
+    "run": ("events",),
+    "sweep": ("out",),
+    "validate": ("markdown", "detail"),
+    "report": ("out",),
+    "distill": ("out",),
+    "snapshot": ("out",),
+    "render": ("out",),
+    "eval": ("out",),
+}
+
+
+def overwritten_input(args: argparse.Namespace) -> str | None:
+    """The message for an output option that names a file the command also reads, if one
+    does (the same file, by device and inode: links and other spellings included)."""
+    written = WRITTEN.get(args.command, ())
+    outputs = [(f"--{d}", str(getattr(args, d))) for d in written if getattr(args, d, None)]
+    if args.command == "eval":  # --out is a prefix: it writes PREFIX.csv and PREFIX.md
+        outputs = [("--out", str(Path(out).with_suffix(s))) for _, out in outputs for s in (".csv", ".md")]
+    for key, value in vars(args).items():
+        if key in written:
+            continue
+        for given in value if isinstance(value, list) else [value]:
+            if not isinstance(given, str) or not os.path.isfile(given):
+                continue
+            for option, out in outputs:
+                if os.path.isfile(out) and os.path.samefile(out, given):
+                    return (
+                        f"{option} {out} is the file given as {key} ({given}), which this command reads; "
+                        "expected another file (writing it would destroy the input)"
+                    )
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """The command line. Every expected failure is one line on stderr and exit 2;
     Ctrl-C is one line saying what was kept, and exit 130."""
@@ -267,6 +305,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"xsycon {args.command}: --seed {args.seed} with --episodes {args.episodes} "
                 f"would need seeds beyond {SEED_MAX}\n",
             )
+    overwritten = overwritten_input(args)
+    if overwritten:
+        parser.exit(2, f"xsycon {args.command}: {overwritten}\n")
     from xsycon_env import ConfigError, SetupError, TableError
 
     prefix = f"xsycon {args.command}"
