@@ -383,6 +383,18 @@ def test_huge_unsigned_actions_are_named_as_they_are():
     assert xs._core.ACTION_EXPECTED in str(e2.value)
 
 
+def test_a_sweep_never_writes_over_its_own_file(tmp_path):
+    """From Python, and on Ray, whose driver opens the file through `SweepRun` (the CLI
+    refuses it before either): `force=True` overwrote the sweep file with the rows."""
+    sweep = tmp_path / "s.toml"
+    sweep.write_text("max_ticks = 20\nnum_carriers = 5\n[sweep]\nseeds = 1\n[sweep.grid]\nkappa = [0.5]\n")
+    text = sweep.read_text()
+    for opener in (lambda: xs.run_sweep(sweep, sweep, force=True), lambda: xs._core.SweepRun(sweep, sweep, force=True)):
+        with pytest.raises(xs.TableError, match="is the file this sweep is read from"):
+            opener()
+    assert sweep.read_text() == text
+
+
 def test_sweep_file_seed_errors(tmp_path):
     for text, word in [
         ("[sweep]\nseeds = []\n", "empty"),

@@ -97,6 +97,22 @@ fn still_at(_file: &std::fs::File, path: &Path) -> bool {
     path.exists()
 }
 
+/// Whether `a` and `b` name the same existing file (by device and inode on Unix: links
+/// and other spellings of the path too).
+#[cfg(unix)]
+fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(a), Ok(b)) => (a.dev(), a.ino()) == (b.dev(), b.ino()),
+        _ => false,
+    }
+}
+
+#[cfg(not(unix))]
+fn same_file(a: &Path, b: &Path) -> bool {
+    matches!((a.canonicalize(), b.canonicalize()), (Ok(a), Ok(b)) if a == b)
+}
+
 /// The runs of a sweep: settings (configs) x seeds, run `i` being setting `i / seeds`
 /// with seed `seeds[i % seeds]`, in grid order.
 #[derive(Debug)]
@@ -108,6 +124,8 @@ pub struct SweepPlan {
     extra: Vec<String>,
     description: String,
     index: RunIndex,
+    /// The files the sweep was read from ([`SweepSpec::inputs`]).
+    inputs: Vec<PathBuf>,
 }
 
 impl SweepPlan {
@@ -123,6 +141,7 @@ impl SweepPlan {
             settings,
             extra,
             index,
+            inputs: spec.inputs.clone(),
         })
     }
 
@@ -191,6 +210,23 @@ impl SweepFile {
                 return Err(table_err(format!(
                     "is {}, not a file; expected the path of a CSV file to write (it may not exist yet)",
                     if m.is_dir() { "a folder" } else { "a device or other special file" }
+                )));
+            }
+        }
+        // `--out` naming the sweep file (or its base) would overwrite it, and its
+        // fingerprint beside `out` likewise.
+        for input in &plan.inputs {
+            if same_file(out, input) {
+                return Err(table_err(format!(
+                    "is the file this sweep is read from ({}); expected another file for its rows",
+                    input.display()
+                )));
+            }
+            if same_file(&meta_path, input) {
+                return Err(table_err(format!(
+                    "its fingerprint beside it, {}, is the file this sweep is read from ({}); expected another --out",
+                    meta_path.display(),
+                    input.display()
                 )));
             }
         }

@@ -38,6 +38,9 @@ pub struct SweepSpec {
     /// Swept keys (dotted for nested tables) and their values, in file order.
     pub grid: Vec<(String, Vec<toml::Value>)>,
     pub seeds: Vec<u64>,
+    /// The files it was read from (the sweep file and its `base`), which its output must
+    /// not be ([`SweepFile::open`] refuses that: the sweep would overwrite its own file).
+    pub inputs: Vec<PathBuf>,
 }
 
 /// One setting of the grid.
@@ -67,10 +70,12 @@ impl SweepSpec {
     pub fn load(path: &Path) -> Result<SweepSpec> {
         let table = read_toml(path)?;
         let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-        Self::from_table(table, &dir).map_err(|e| match e {
+        let mut spec = Self::from_table(table, &dir).map_err(|e| match e {
             Error::Config(m) => Error::config(format!("{}: {m}", path.display())),
             e => e,
-        })
+        })?;
+        spec.inputs.insert(0, path.to_path_buf());
+        Ok(spec)
     }
 
     /// A sweep from a parsed sweep table (what [`SweepSpec::load`] reads); `base` paths
@@ -83,6 +88,7 @@ impl SweepSpec {
             None => return Err(named(&"no [sweep] table (a sweep file needs [sweep] and [sweep.grid])")),
         };
         let mut base = toml::Table::new();
+        let mut inputs = Vec::new();
         for (key, value) in &sweep {
             match key.as_str() {
                 "base" => {
@@ -96,6 +102,7 @@ impl SweepSpec {
                         e => e,
                     })?;
                     crate::scenario::resolve_files(&mut base, path.parent().unwrap_or(Path::new(".")));
+                    inputs.push(path);
                 }
                 "seeds" | "seed_start" | "grid" => {}
                 other => {
@@ -148,7 +155,7 @@ impl SweepSpec {
                 return Err(named(&format!("`sweep.grid.{key}` lists {d} twice (it would give duplicate rows)")));
             }
         }
-        let spec = SweepSpec { base, grid, seeds };
+        let spec = SweepSpec { base, grid, seeds, inputs };
         check_run_count(spec.num_settings() * spec.seeds.len() as u128)?;
         spec.settings()?;
         Ok(spec)

@@ -150,6 +150,35 @@ fn an_output_that_is_not_a_file_is_refused_before_anything_is_written() {
     assert!(std::fs::metadata(&socket).unwrap().file_type().is_socket(), "the socket is left as it was");
 }
 
+/// `--out` naming the sweep file, its base, or (through the fingerprint beside it) the
+/// sweep file again would overwrite what the sweep is read from, even with `force`: it is
+/// refused, whatever the path's spelling, and the files are left as they were.
+#[test]
+fn an_output_that_is_the_sweep_file_or_its_base_is_refused() {
+    let (dir, _, _) = sweep_dir("");
+    let base = dir.path().join("base.toml");
+    std::fs::write(&base, "max_ticks = 50\nnum_carriers = 5\n").unwrap();
+    let spec = dir.path().join("runs.csv.sweep.toml");
+    std::fs::write(&spec, "[sweep]\nbase = \"base.toml\"\nseeds = 2\n[sweep.grid]\nkappa = [0.5]\n").unwrap();
+    let link = dir.path().join("link.toml");
+    std::os::unix::fs::symlink(&spec, &link).unwrap();
+    let before = (std::fs::read(&spec).unwrap(), std::fs::read(&base).unwrap());
+    let spelled = dir.path().join(".").join("base.toml");
+    for (out, words) in [
+        (spec.clone(), "is the file this sweep is read from"),
+        (link, "is the file this sweep is read from"),
+        (spelled, "is the file this sweep is read from"),
+        (dir.path().join("runs.csv"), "its fingerprint beside it"),
+    ] {
+        let e = run(&spec, &out, false, true).unwrap_err().to_string();
+        assert!(e.contains(words) && e.contains("expected another"), "{}: {e}", out.display());
+    }
+    assert_eq!((std::fs::read(&spec).unwrap(), std::fs::read(&base).unwrap()), before);
+    // Another output runs as before.
+    let r = run(&spec, &dir.path().join("other.csv"), false, false).unwrap();
+    assert_eq!(r.written, 2);
+}
+
 /// An override (the CLI's `--set`) gives the rows the same key written in the sweep file
 /// gives, a swept key is refused, and a resume under another override is refused.
 #[test]
