@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from baselines.policies import BLOCKED, CARRIERS, CROWDED, PHI_DE, PHI_HZ
-from xsycon_env.files import refuse_special_file, write_text
+from xsycon_env.files import refuse_overwriting, refuse_special_file, write_text
 
 #: Behaviours (leaf labels), in label order.
 BEHAVIOURS = ("stay", "climb", "north", "east", "south", "west", "sidestep", "wander")
@@ -274,6 +274,7 @@ def distill(
     given settings and write it to ``out`` (JSON); returns the document."""
     from sklearn.tree import DecisionTreeClassifier
 
+    refuse_overwriting(out, "out", [("model", model)])
     obs, actions, observation = collect(model, settings, config, ticks, worlds, seed, progress)
     x, best = features(obs)
     y = behaviour_labels(obs, actions)

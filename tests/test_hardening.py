@@ -383,6 +383,16 @@ def test_huge_unsigned_actions_are_named_as_they_are():
     assert xs._core.ACTION_EXPECTED in str(e2.value)
 
 
+def test_distilling_into_the_model_itself_is_refused_before_any_work(tmp_path):
+    from baselines.distill import distill
+
+    model = tmp_path / "model.zip"
+    model.write_bytes(b"a model")
+    with pytest.raises(ValueError, match=r"out .*model.zip is the file given as model"):
+        distill(str(model), tmp_path / "." / "model.zip", [], xs.load_config())
+    assert model.read_bytes() == b"a model"
+
+
 def test_a_sweep_never_writes_over_its_own_file(tmp_path):
     """From Python, and on Ray, whose driver opens the file through `SweepRun` (the CLI
     refuses it before either): `force=True` overwrote the sweep file with the rows."""

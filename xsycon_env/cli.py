@@ -264,26 +264,24 @@ WRITTEN = {
 }
 
 
-def overwritten_input(args: argparse.Namespace) -> str | None:
-    """The message for an output option that names a file the command also reads, if one
-    does (the same file, by device and inode: links and other spellings included)."""
+def refuse_overwritten_inputs(args: argparse.Namespace) -> None:
+    """Raise ``ValueError`` if an output option names a file the command also reads
+    (:func:`xsycon_env.files.refuse_overwriting`)."""
+    from xsycon_env.files import refuse_overwriting
+
     written = WRITTEN.get(args.command, ())
     outputs = [(f"--{d}", str(getattr(args, d))) for d in written if getattr(args, d, None)]
     if args.command == "eval":  # --out is a prefix: it writes PREFIX.csv and PREFIX.md
         outputs = [("--out", str(Path(out).with_suffix(s))) for _, out in outputs for s in (".csv", ".md")]
-    for key, value in vars(args).items():
-        if key in written:
-            continue
-        for given in value if isinstance(value, list) else [value]:
-            if not isinstance(given, str) or not os.path.isfile(given):
-                continue
-            for option, out in outputs:
-                if os.path.isfile(out) and os.path.samefile(out, given):
-                    return (
-                        f"{option} {out} is the file given as {key} ({given}), which this command reads; "
-                        "expected another file (writing it would destroy the input)"
-                    )
-    return None
+    inputs = [
+        (key, given)
+        for key, value in vars(args).items()
+        if key not in written
+        for given in (value if isinstance(value, list) else [value])
+        if isinstance(given, str)
+    ]
+    for option, out in outputs:
+        refuse_overwriting(out, option, inputs)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -305,13 +303,11 @@ def main(argv: list[str] | None = None) -> int:
                 f"xsycon {args.command}: --seed {args.seed} with --episodes {args.episodes} "
                 f"would need seeds beyond {SEED_MAX}\n",
             )
-    overwritten = overwritten_input(args)
-    if overwritten:
-        parser.exit(2, f"xsycon {args.command}: {overwritten}\n")
     from xsycon_env import ConfigError, SetupError, TableError
 
     prefix = f"xsycon {args.command}"
     try:
+        refuse_overwritten_inputs(args)
         return int(args.func(args) or 0)
     except KeyboardInterrupt as e:
         print(f"{prefix}: interrupted" + (f"; {e}" if str(e) else ""), file=sys.stderr)

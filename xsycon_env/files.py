@@ -1,11 +1,13 @@
 """The files a user names: TOML read within the core's limit on a text file's length,
 devices refused where a file is read (``/dev/zero`` would be read forever), and output
-folders and text files whose errors name them."""
+folders and text files whose errors name them, and outputs that would overwrite an
+input refused."""
 
 from __future__ import annotations
 
 import os
 import stat
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -74,3 +76,23 @@ def remove_written(path: str | os.PathLike[str]) -> None:
         return
     if stat.S_ISREG(mode):
         Path(path).unlink(missing_ok=True)
+
+
+def same_file(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> bool:
+    """Whether ``a`` and ``b`` are the same existing file (by device and inode: a link or
+    another spelling of the path is the same file)."""
+    try:
+        return os.path.isfile(a) and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def refuse_overwriting(out: str | os.PathLike[str], what: str, inputs: Iterable[tuple[str, Any]]) -> None:
+    """Raise ``ValueError`` if ``out`` (named ``what`` in the message) is one of the files
+    ``inputs`` names (pairs of a label and a path): writing it would destroy an input."""
+    for label, given in inputs:
+        if isinstance(given, (str, os.PathLike)) and same_file(out, given):
+            raise ValueError(
+                f"{what} {out} is the file given as {label} ({given}), which this command reads; "
+                "expected another file (writing it would destroy the input)"
+            )
