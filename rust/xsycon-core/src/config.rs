@@ -290,7 +290,7 @@ pub fn nearest_key<'a>(key: &str, known: &[&'a str]) -> Option<&'a str> {
 }
 
 /// A number as a person reads it: 0.2, 1e300 (not three hundred digits).
-fn num(v: f64) -> String {
+pub(crate) fn num(v: f64) -> String {
     if v != 0.0 && (v.abs() >= 1e9 || v.abs() < 1e-6) {
         format!("{v:e}")
     } else {

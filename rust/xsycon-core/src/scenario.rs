@@ -5,9 +5,14 @@
 //! hotspots and beacons; fleet: failures, speeds and batteries; sensing: noise, dropout
 //! and occlusion).
 
+use crate::config::num;
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The last tick a run can reach (ticks are a u32): the time-dependent rules (a turning
+/// wind, moving hotspots) must stay finite up to it.
+const LAST_TICK: f64 = u32::MAX as f64;
 
 /// `[wind]`: advection of phi_de and phi_hz (fields::transport).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -306,19 +311,26 @@ pub(crate) fn validate(cfg: &crate::config::Config) -> Result<()> {
             Err(Error::config(format!("key `{key}` = {value}: expected {allowed}")))
         }
     }
-    let unit = |key: &str, v: f64| check((0.0..=1.0).contains(&v), key, v, "a value in [0, 1]");
-    let nonneg = |key: &str, v: f64| check(v.is_finite() && v >= 0.0, key, v, "a finite value >= 0");
+    let unit = |key: &str, v: f64| check((0.0..=1.0).contains(&v), key, num(v), "a value in [0, 1]");
+    let nonneg = |key: &str, v: f64| check(v.is_finite() && v >= 0.0, key, num(v), "a finite value >= 0");
     if let Some(w) = &cfg.wind {
         nonneg("wind.speed", w.speed)?;
         nonneg("wind.gust_speed", w.gust_speed)?;
-        check(w.direction.is_finite(), "wind.direction", w.direction, "a finite angle in degrees")?;
-        check(w.turn_rate.is_finite(), "wind.turn_rate", w.turn_rate, "a finite number of degrees per tick")?;
+        check(w.direction.is_finite(), "wind.direction", num(w.direction), "a finite angle in degrees")?;
+        // The direction at tick t is direction + turn_rate t (`WindConfig::velocity`): finite
+        // at every tick a run can reach (a u32), or the wind turns NaN and so do the fields.
+        check(
+            (w.direction.abs() + w.turn_rate.abs() * LAST_TICK).is_finite(),
+            "wind.turn_rate",
+            num(w.turn_rate),
+            "a number of degrees per tick whose direction stays finite for 2^32 ticks (|turn_rate| up to about 4e298)",
+        )?;
         let diff = cfg.diff_de.max(cfg.diff_hz);
         let total = diff + w.max_outflow();
         check(
             total <= 1.0,
             "wind.speed",
-            w.speed,
+            num(w.speed),
             &format!(
                 "a wind stable for the diffusion rate: max(diff_de, diff_hz) + |u_x| + |u_y| = {total:.3} must be <= 1 \
                  (a patch cannot give away more than it holds in one tick); lower the wind or the diffusion share"
@@ -374,13 +386,13 @@ pub(crate) fn validate(cfg: &crate::config::Config) -> Result<()> {
         check(total <= 1.0 + 1e-9, "failures.speed_classes", total, "shares that sum to at most 1")?;
     }
     if let Some(b) = &cfg.battery {
-        check(b.capacity.is_finite() && b.capacity > 0.0, "battery.capacity", b.capacity, "a finite value > 0")?;
+        check(b.capacity.is_finite() && b.capacity > 0.0, "battery.capacity", num(b.capacity), "a finite value > 0")?;
         nonneg("battery.move_cost", b.move_cost)?;
         nonneg("battery.service_cost", b.service_cost)?;
         check(
             b.charge_rate.is_finite() && b.charge_rate > 0.0,
             "battery.charge_rate",
-            b.charge_rate,
+            num(b.charge_rate),
             "a finite value > 0",
         )?;
         unit("battery.return_below", b.return_below)?;
@@ -406,12 +418,38 @@ pub(crate) fn validate(cfg: &crate::config::Config) -> Result<()> {
         nonneg("hotspots.background", h.background)?;
         for (k, b) in h.bumps.iter().enumerate() {
             let key = format!("hotspots.bumps[{k}]");
-            check(b.sigma.is_finite() && b.sigma > 0.0, &format!("{key}.sigma"), b.sigma, "a finite value > 0")?;
+            // `demands::intensity` divides by 2 sigma^2, which must neither be 0 (0 / 0 at the
+            // centre) nor overflow.
+            let spread = 2.0 * b.sigma * b.sigma;
+            check(
+                b.sigma > 0.0 && spread > 0.0 && spread.is_finite(),
+                &format!("{key}.sigma"),
+                num(b.sigma),
+                "a value > 0 whose square is a finite, nonzero number",
+            )?;
             nonneg(&format!("{key}.weight"), b.weight)?;
             for (name, v) in [("x", b.x), ("y", b.y), ("vx", b.vx), ("vy", b.vy)] {
-                check(v.is_finite(), &format!("{key}.{name}"), v, "a finite number")?;
+                check(v.is_finite(), &format!("{key}.{name}"), num(v), "a finite number")?;
+            }
+            // Its centre at tick t is x + vx t: finite at every tick a run can reach.
+            for (name, at, v) in [("vx", b.x, b.vx), ("vy", b.y, b.vy)] {
+                check(
+                    (at.abs() + v.abs() * LAST_TICK).is_finite(),
+                    &format!("{key}.{name}"),
+                    num(v),
+                    "a speed in patches per tick whose centre stays finite for 2^32 ticks",
+                )?;
             }
         }
+        // The arrival draw sums the intensity over the patches: finite, or every demand lands
+        // on the last patch.
+        let peak = h.background + h.bumps.iter().map(|b| b.weight).sum::<f64>();
+        check(
+            (peak * cfg.num_patches() as f64).is_finite(),
+            "hotspots",
+            format!("background + weights = {}", num(peak)),
+            &format!("a total intensity that stays finite summed over the {} patches", cfg.num_patches()),
+        )?;
         check(
             h.background > 0.0 || h.bumps.iter().any(|b| b.weight > 0.0),
             "hotspots.background",

@@ -78,6 +78,33 @@ fn unstable_wind_is_refused_naming_the_key() {
     assert!(Config::from_table("[wind]\nspeed = 0.6\ndirection = 90.0".parse().unwrap()).is_ok());
 }
 
+/// The time-dependent rules' values whose products with the tick overflowed (a wind
+/// turning NaN, so NaN fields; an infinite intensity, so every demand on the last patch)
+/// are refused by name, in readable numbers, and the largest allowed still runs finite.
+#[test]
+fn winds_and_hotspots_that_would_overflow_are_refused() {
+    let refused = |text: &str, words: &[&str]| {
+        let e = Config::from_table(text.parse().unwrap()).unwrap_err().to_string();
+        for w in words {
+            assert!(e.contains(w), "{text}: {e}");
+        }
+    };
+    refused("[wind]\nturn_rate = 1e308", &["wind.turn_rate` = 1e308", "2^32 ticks"]);
+    let bump = |b: &str| format!("[hotspots]\nbackground = 0.02\nbumps = [{{ {b} }}]");
+    refused(&bump("x = 0.0, y = 0.0, sigma = 3.0, vx = 1e300"), &["bumps[0].vx` = 1e300", "2^32 ticks"]);
+    refused(&bump("x = 1e308, y = 0.0, sigma = 3.0, vy = 0.0, vx = 1e299"), &["bumps[0].vx"]);
+    refused(&bump("x = 0.0, y = 0.0, sigma = 1e-200"), &["bumps[0].sigma` = 1e-200", "square"]);
+    refused(&bump("x = 0.0, y = 0.0, sigma = 1e200"), &["bumps[0].sigma` = 1e200"]);
+    refused(&bump("x = 0.0, y = 0.0, sigma = 3.0, weight = 1e306"), &["`hotspots`", "1089 patches"]);
+    // At the edge of what is allowed the run stays finite.
+    let mut sim = quiet(1, "max_ticks = 60\n[wind]\nspeed = 0.1\nturn_rate = 4e298");
+    sim.run();
+    assert!(sim.phi_de().iter().chain(sim.phi_hz()).all(|v| v.is_finite()));
+    let mut sim =
+        quiet(1, &format!("max_ticks = 60\np_new_de = 1.0\n{}", bump("x = 0.0, y = 0.0, sigma = 3.0, vx = 1e280")));
+    assert!(sim.run().field_mean.is_finite());
+}
+
 /// Rows of a `w` x `h` map with wall columns at the given text columns.
 fn wall_columns(w: usize, h: usize, cols: &[usize]) -> String {
     let row: String = (0..w).map(|c| if cols.contains(&c) { '#' } else { '.' }).collect();
