@@ -410,7 +410,7 @@ impl Config {
         check(
             self.sidestep_deg.is_finite() && (0.0..=180.0).contains(&self.sidestep_deg),
             "sidestep_deg",
-            self.sidestep_deg,
+            num(self.sidestep_deg),
             "degrees in [0, 180]",
         )?;
         check(self.required_time_spread >= 1, "required_time_spread", self.required_time_spread, "at least 1")?;

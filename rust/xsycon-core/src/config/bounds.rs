@@ -91,17 +91,20 @@ impl Config {
     /// Observations and rewards are float32: refuse configs whose outputs could leave
     /// its range (they would turn into inf and then NaN in a learner).
     pub(super) fn check_output_bounds(&self) -> Result<()> {
-        let too_big = |key: &str, value: f64, what: &str, bound: f64| -> Result<()> {
+        // `key` names the value and any other it is multiplied by (`reward.work` = 1 with
+        // service_rate = 1e308): the one a person changed is the one to name.
+        let too_big_as = |key: &str, value: f64, with: &str, what: &str, bound: f64| -> Result<()> {
             if fits_f32(bound) {
                 Ok(())
             } else {
                 Err(Error::config(format!(
-                    "key `{key}` = {}: too large; {what} could reach {bound:.3e}, beyond what float32 outputs hold ({:.1e})",
+                    "key `{key}` = {}{with}: too large; {what} could reach {bound:.3e}, beyond what float32 outputs hold ({:.1e})",
                     num(value),
                     f32::MAX
                 )))
             }
         };
+        let too_big = |key: &str, value: f64, what: &str, bound: f64| too_big_as(key, value, "", what, bound);
         let (de_scale, hz_scale) = self.observation_scales();
         let noise = self.noise_bound();
         let sensing_noise = self.sensing.as_ref().map_or(0.0, |s| s.noise);
@@ -117,19 +120,29 @@ impl Config {
         if placed > 0.0 && self.check_placed_strength(0.0).is_ok() {
             self.check_placed_strength(placed).map_err(|m| Error::config(format!("key `beacons.placed`: {m}")))?;
         }
-        too_big("s0", self.s0, "phi_de", self.sensed_phi_de_bound(placed))?;
+        // phi_de's bound grows with a demand's source, s0 + alpha u_max + beacon_bonus: the
+        // largest of its terms is the key named.
+        let alpha_with = format!(" (times u_max = {})", num(self.u_max));
+        let terms = [
+            ("s0", self.s0, String::new(), self.s0),
+            ("alpha", self.alpha, alpha_with, self.alpha * self.u_max),
+            ("beacon_bonus", self.beacon_bonus, String::new(), self.beacon_bonus),
+        ];
+        let (key, value, with, _) = terms.iter().fold(&terms[0], |a, b| if b.3 > a.3 { b } else { a });
+        too_big_as(key, *value, with, "phi_de", self.sensed_phi_de_bound(placed))?;
         // A carrier's reward in one tick: work on every active demand, a share of each
         // completion and miss, one move; with `team`, summed over carriers.
         let demands = self.max_active_des as f64;
         let carriers = if self.reward.team { self.num_carriers as f64 } else { 1.0 };
         let r = &self.reward;
-        for (key, weight, per_tick) in [
-            ("reward.work", r.work, self.service_rate * demands),
-            ("reward.completion", r.completion, demands),
-            ("reward.miss", r.miss, demands),
-            ("reward.energy", r.energy, 1.0),
+        let rate_with = format!(" with service_rate = {}", num(self.service_rate));
+        for (key, weight, with, per_tick) in [
+            ("reward.work", r.work, rate_with.as_str(), self.service_rate * demands),
+            ("reward.completion", r.completion, "", demands),
+            ("reward.miss", r.miss, "", demands),
+            ("reward.energy", r.energy, "", 1.0),
         ] {
-            too_big(key, weight, "rewards", weight.abs() * per_tick * carriers * 4.0)?;
+            too_big_as(key, weight, with, "rewards", weight.abs() * per_tick * carriers * 4.0)?;
         }
         Ok(())
     }

@@ -105,6 +105,16 @@ fn outputs_that_cannot_be_finite_float32_are_refused() {
     assert!(err_of("[sensing]\nnoise = 1e200").contains("key `sensing.noise`"));
     assert!(err_of("hz_source = 1e300").contains("hz_source"));
     assert!(err_of("s0 = 1e37").contains("phi_de"));
+    // The key named is the one that makes the bound too large, not always s0 or the weight.
+    for (text, named) in [
+        ("alpha = 1e308", "key `alpha` = 1e308 (times u_max = 10): too large; phi_de"),
+        ("beacon_bonus = 1e300", "key `beacon_bonus` = 1e300: too large; phi_de"),
+        ("service_rate = 1e308", "key `reward.work` = 0.1 with service_rate = 1e308: too large; rewards"),
+        ("sidestep_deg = 1e308", "key `sidestep_deg` = 1e308: expected degrees in [0, 180]"),
+    ] {
+        let e = err_of(text);
+        assert!(e.contains(named), "{text}: {e}");
+    }
     // Placed beacons too strong are named, not the source they add to.
     let e = err_of("[beacons]\nplaced = [{ x = 0, y = 0, strength = 1e308 }]");
     assert!(e.contains("key `beacons.placed`") && e.contains("float32") && !e.contains("s0"), "{e}");
