@@ -40,6 +40,7 @@ import numpy as np
 import tomllib
 
 from baselines.run_folder import held
+from baselines.saving import write_csv
 from baselines.train import NUMBER_RULES, load_training_config, number_error, read_tables, whole
 from xsycon_env.files import write_text
 
@@ -228,11 +229,9 @@ def _run_study(study: dict[str, Any], out: Path, progress: bool) -> Path:
             ) from None
         made.write_text(json.dumps(spec, indent=1) + "\n")
     curves_csv = out / "curves.csv"
-    if trained:  # a run trained afresh: the points of its earlier model are not its own
+    if trained and curves_csv.exists():  # a run trained afresh: its earlier model's points are not its own
         kept = [r for r in _read_csv(curves_csv) if (r["arm"], r["seed"]) not in trained]
-        curves_csv.unlink(missing_ok=True)
-        for r in kept:
-            _append(curves_csv, CURVE_COLUMNS, r)
+        write_csv(curves_csv, CURVE_COLUMNS, kept)  # the other runs' points, never half of them
     done = {(r["arm"], int(r["seed"]), int(r["agent_steps"])) for r in _read_csv(curves_csv)}
     todo = [
         (arm, seed, steps, model)

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from xsycon_env.config import parse_set
-from xsycon_env.files import remove_written, write_text
+from xsycon_env.files import remove_written, write_csv_rows, write_text
 
 
 def _config(path: str | None, sets: list[str] | None):
@@ -182,18 +182,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if args.markdown:
         write_text(args.markdown, text + "\n")
     if args.detail:
-        with open(args.detail, "w", newline="") as f:
-            w = csv.writer(f)
-            metrics = list(rows[0]["metrics"])
-            w.writerow(
-                ["num_carriers", "p_new_de", "hazard", "kappa"]
-                + [f"{m}_{k}" for m in metrics for k in ("ours", "reference", "t")]
-            )
-            for r in rows:
-                w.writerow(
-                    [r["num_carriers"], r["p_new_de"], r["hazard"], r["kappa"]]
-                    + [v for m in metrics for v in r["metrics"][m]]
-                )
+        metrics = list(rows[0]["metrics"])
+        write_csv_rows(
+            args.detail,
+            ["num_carriers", "p_new_de", "hazard", "kappa"]
+            + [f"{m}_{k}" for m in metrics for k in ("ours", "reference", "t")],
+            (
+                [r["num_carriers"], r["p_new_de"], r["hazard"], r["kappa"]]
+                + [v for m in metrics for v in r["metrics"][m]]
+                for r in rows
+            ),
+        )
     return 0 if ok or not args.check else 1
 
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from xsycon_env.config import scenario_tables
-from xsycon_env.files import output_folder, refuse_special_file
+from xsycon_env.files import output_folder, refuse_special_file, write_csv_rows
 from xsycon_env.stats import mean_ci
 
 BASELINE = {"num_carriers": 25, "hazard": 0.15, "p_new_de": 0.03}
@@ -103,10 +103,7 @@ def values_of(runs: dict[str, np.ndarray], key: str) -> list[float]:
 
 
 def _write_data(path: Path, header: list[str], rows: list[list[Any]]) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        w.writerows(rows)
+    write_csv_rows(path, header, rows)
 
 
 def _plt():

@@ -67,6 +67,19 @@ def write_text(path: str | os.PathLike[str], text: str) -> None:
         raise type(e)(e.errno, e.strerror, str(path)) from None
 
 
+def write_csv_rows(path: str | os.PathLike[str], header: list[str], rows: Iterable[list[Any]]) -> None:
+    """A CSV of ``header`` and ``rows`` at ``path``, through :func:`write_text` (the path in
+    the error, no half file)."""
+    import csv
+    import io
+
+    text = io.StringIO()
+    w = csv.writer(text)
+    w.writerow(header)
+    w.writerows(rows)
+    write_text(path, text.getvalue())
+
+
 def remove_written(path: str | os.PathLike[str]) -> None:
     """Remove what a failed or interrupted write left at ``path``, if it is a plain file:
     never a device, a pipe or a link (``--events /dev/full`` must not delete the device)."""
