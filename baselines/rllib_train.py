@@ -113,7 +113,8 @@ def train_rllib(
     a finished run (``checkpoint``) is refused unless ``force``, and so is one another
     training run is writing into."""
     from baselines.run_folder import training_folder
-    from baselines.train import check_budget_and_seed, env_config, output_folder
+    from baselines.train import check_budget_and_seed, check_policy_memory, env_config, output_folder
+    from xsycon_env import _core
 
     try:
         import ray.rllib  # noqa: F401  (missing: said before anything is written)
@@ -122,6 +123,14 @@ def train_rllib(
     cfg = load_rllib_config(config_path, overrides)
     check_budget_and_seed(cfg["_path"], total_timesteps, seed)
     env_cfg = env_config(cfg)
+    rl = cfg.get("rllib", {})
+    check_policy_memory(
+        f"{cfg['_path']}: [rllib]",
+        list(rl.get("net_arch", [64, 64])),
+        len(env_cfg.observation_names),
+        _core.NUM_ACTIONS,
+        int(rl.get("minibatch_size", 6_400)),
+    )
     with training_folder(output_folder(cfg, out_dir, "runs/rllib"), "checkpoint", force) as out:
         return _train_rllib(cfg, out, env_cfg, total_timesteps, seed, address)
 

@@ -109,6 +109,44 @@ def check_net_arch(path: Path, cfg: dict[str, Any], table: str) -> None:
         )
 
 
+def check_policy_memory(where: str, arch: list[int], observation: int, actions: int, minibatch: int) -> None:
+    """Refuse, as a ``MemoryError`` naming ``where``'s ``net_arch``, networks whose training
+    would not fit in this machine's memory (``net_arch = [100000000]`` was killed by the
+    kernel, and took the machine's memory with it): an actor to the ``actions`` logits and a
+    critic to one value, each an MLP of ``arch`` on an ``observation``-wide input (SB3's
+    ``MlpPolicy`` and RLlib's default model), their weights with gradients and Adam's two
+    moments (16 bytes a weight), and a minibatch's activations forward and back."""
+    from xsycon_env import _core
+
+    layers = [observation, *arch]
+    hidden = sum(a * b + b for a, b in zip(layers, layers[1:]))
+    last = arch[-1] if arch else observation
+    weights = 2 * hidden + last * (actions + 1) + actions + 1
+    activations = 2 * 2 * minibatch * sum(arch) * 4
+    _core.check_memory(
+        16 * weights + activations,
+        f"{where} net_arch = {arch} ({weights:.3g} weights, trained on minibatches of {minibatch})",
+    )
+
+
+def check_ppo_memory(cfg: dict[str, Any], env_cfg: Any) -> None:
+    """:func:`check_policy_memory` for a training config's ``[ppo]`` networks, before any
+    folder is made: one sub-env per carrier of each world, SB3's defaults where unset, and
+    MAPPO's critic also reading the pooled state (:class:`CentralStateVecEnv`)."""
+    from xsycon_env import _core
+    from xsycon_env.central_state import pooled_shape
+
+    ppo = cfg.get("ppo", {})
+    observation = len(env_cfg.observation_names)
+    if ppo.get("algorithm") == "MAPPO":
+        _, ph, pw = pooled_shape(env_cfg.world_height, env_cfg.world_width, 11)
+        observation += len(_core.STATE_CHANNELS) * ph * pw
+    rollout = int(ppo.get("n_steps", 2048)) * int(cfg.get("vec", {}).get("num_worlds", 8)) * env_cfg.num_carriers
+    arch = list(ppo.get("net_arch", [64, 64]))
+    minibatch = min(int(ppo.get("batch_size", 64)), rollout)
+    check_policy_memory(f"{cfg['_path']}: [ppo]", arch, observation, _core.NUM_ACTIONS, minibatch)
+
+
 def check_budget_and_seed(path: Path, total_timesteps: Any, seed: Any) -> None:
     """A run's ``total_timesteps`` and ``seed`` given to :func:`train` (or the CLI) instead
     of the config's, checked as the config's are."""
@@ -303,6 +341,7 @@ def train(
     cfg = load_training_config(config_path, overrides)
     check_budget_and_seed(cfg["_path"], total_timesteps, seed)
     env_cfg = env_config(cfg)
+    check_ppo_memory(cfg, env_cfg)
     with training_folder(output_folder(cfg, out_dir, "runs/train"), "model.zip", force) as out:
         return _train(cfg, out, env_cfg, total_timesteps, seed, progress)
 

@@ -318,6 +318,27 @@ def test_a_bad_training_number_is_named_before_any_folder(table, key, value, wor
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.parametrize("trainer, table", [("ppo_baseline.toml", "ppo"), ("rllib_ppo.toml", "rllib")])
+def test_networks_too_large_for_memory_are_refused_before_any_folder(trainer, table, tmp_path):
+    """`net_arch = [100000000]` was killed by the kernel (24 GB resident, no message) and
+    took the machine's memory with it; SB3's and RLlib's configs alike."""
+    from baselines.train import train
+
+    if table == "rllib":
+        pytest.importorskip("ray.rllib")
+        from baselines.rllib_train import train_rllib as train
+    out = tmp_path / "run"
+    with pytest.raises(MemoryError) as e:
+        train(xs.config_path(f"train/{trainer}"), out_dir=out, overrides={table: {"net_arch": [100_000_000]}})
+    message = str(e.value)
+    assert f"[{table}] net_arch = [100000000] (5.2e+09 weights" in message and "GB available" in message, message
+    assert not out.exists()
+    # What the configs ship passes the same check (64 x 64: some 12 kB of weights).
+    from baselines.train import check_policy_memory
+
+    check_policy_memory("[ppo]", [64, 64], 21, 7, 6400)
+
+
 @pytest.mark.parametrize(
     "key, value, words",
     [

@@ -166,3 +166,11 @@ pub(crate) fn config_of(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Config> {
 pub(crate) fn read_toml_text(py: Python<'_>, path: PathBuf) -> PyResult<String> {
     crate::convert::detached(py, || xsycon_core::config::read_toml_text(&path)).map_err(to_py_err)
 }
+
+/// Refuse, as a `MemoryError` naming `what`, a request for `bytes` of memory beyond what
+/// this machine has available (the check every world's allocation makes; the training
+/// code asks it for a policy's networks, whose size a config sets).
+#[pyfunction]
+pub(crate) fn check_memory(bytes: u128, what: &str) -> PyResult<()> {
+    xsycon_core::memory::check_fits(bytes, what).map_err(to_py_err)
+}

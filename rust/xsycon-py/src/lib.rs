@@ -2,10 +2,10 @@
 //! errors map to Python exceptions in one place (`to_py_err`), all real work runs with
 //! the GIL released (`detached`), and buffers from Python are written in place after
 //! their dtype, shape and layout are checked (`buffer_mut`); all three in `convert`.
-//! One module per Python class or group of functions: `config` (Config, read_toml_text), `simulation`
-//! (Simulation), `world` (World), `vec_worlds` (VecWorlds), `views` (the read views the
-//! two share), `sweeps` (run_sweep, SweepRun), `validation` (the reference tables) and
-//! `distances` (grid_distances).
+//! One module per Python class or group of functions: `config` (Config, read_toml_text,
+//! check_memory), `simulation` (Simulation), `world` (World), `vec_worlds` (VecWorlds),
+//! `views` (the read views the two share), `sweeps` (run_sweep, SweepRun), `validation`
+//! (the reference tables) and `distances` (grid_distances).
 
 mod config;
 mod convert;
@@ -17,7 +17,7 @@ mod vec_worlds;
 mod views;
 mod world;
 
-use config::{read_toml_text, PyConfig};
+use config::{check_memory, read_toml_text, PyConfig};
 use convert::{ConfigError, SetupError, TableError};
 use distances::grid_distances;
 use pyo3::prelude::*;
@@ -41,6 +41,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_reference, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(read_toml_text, m)?)?;
+    m.add_function(wrap_pyfunction!(check_memory, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add("SetupError", m.py().get_type::<SetupError>())?;
     m.add("TableError", m.py().get_type::<TableError>())?;
