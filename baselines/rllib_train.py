@@ -130,6 +130,7 @@ def train_rllib(
         len(env_cfg.observation_names),
         _core.NUM_ACTIONS,
         int(rl.get("minibatch_size", 6_400)),
+        int(rl.get("train_batch_size", 25_600)),
     )
     with training_folder(output_folder(cfg, out_dir, "runs/rllib"), "checkpoint", force) as out:
         return _train_rllib(cfg, out, env_cfg, total_timesteps, seed, address)

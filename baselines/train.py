@@ -109,13 +109,17 @@ def check_net_arch(path: Path, cfg: dict[str, Any], table: str) -> None:
         )
 
 
-def check_policy_memory(where: str, arch: list[int], observation: int, actions: int, minibatch: int) -> None:
-    """Refuse, as a ``MemoryError`` naming ``where``'s ``net_arch``, networks whose training
+def check_policy_memory(
+    where: str, arch: list[int], observation: int, actions: int, minibatch: int, rollout: int = 0
+) -> None:
+    """Refuse, as a ``MemoryError`` naming ``where``, networks and rollouts whose training
     would not fit in this machine's memory (``net_arch = [100000000]`` was killed by the
     kernel, and took the machine's memory with it): an actor to the ``actions`` logits and a
     critic to one value, each an MLP of ``arch`` on an ``observation``-wide input (SB3's
     ``MlpPolicy`` and RLlib's default model), their weights with gradients and Adam's two
-    moments (16 bytes a weight), and a minibatch's activations forward and back."""
+    moments (16 bytes a weight), a minibatch's activations forward and back, and a rollout
+    buffer of ``rollout`` agent-steps (each its observation and seven more float32s: SB3's
+    action, reward, return, start flag, value, log-probability and advantage)."""
     from xsycon_env import _core
 
     layers = [observation, *arch]
@@ -123,10 +127,11 @@ def check_policy_memory(where: str, arch: list[int], observation: int, actions: 
     last = arch[-1] if arch else observation
     weights = 2 * hidden + last * (actions + 1) + actions + 1
     activations = 2 * 2 * minibatch * sum(arch) * 4
-    _core.check_memory(
-        16 * weights + activations,
-        f"{where} net_arch = {arch} ({weights:.3g} weights, trained on minibatches of {minibatch})",
-    )
+    buffer = rollout * (observation + 7) * 4
+    what = f"{where} training: net_arch = {arch} ({weights:.3g} weights), minibatches of {minibatch}"
+    what += f", rollouts of {rollout} agent-steps (n_steps x agents)" if rollout else ""
+    what += ","
+    _core.check_memory(16 * weights + activations + buffer, what)
 
 
 def check_ppo_memory(cfg: dict[str, Any], env_cfg: Any) -> None:
@@ -144,7 +149,7 @@ def check_ppo_memory(cfg: dict[str, Any], env_cfg: Any) -> None:
     rollout = int(ppo.get("n_steps", 2048)) * int(cfg.get("vec", {}).get("num_worlds", 8)) * env_cfg.num_carriers
     arch = list(ppo.get("net_arch", [64, 64]))
     minibatch = min(int(ppo.get("batch_size", 64)), rollout)
-    check_policy_memory(f"{cfg['_path']}: [ppo]", arch, observation, _core.NUM_ACTIONS, minibatch)
+    check_policy_memory(f"{cfg['_path']}: [ppo]", arch, observation, _core.NUM_ACTIONS, minibatch, rollout)
 
 
 def check_budget_and_seed(path: Path, total_timesteps: Any, seed: Any) -> None:

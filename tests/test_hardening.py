@@ -331,8 +331,13 @@ def test_networks_too_large_for_memory_are_refused_before_any_folder(trainer, ta
     with pytest.raises(MemoryError) as e:
         train(xs.config_path(f"train/{trainer}"), out_dir=out, overrides={table: {"net_arch": [100_000_000]}})
     message = str(e.value)
-    assert f"[{table}] net_arch = [100000000] (5.2e+09 weights" in message and "GB available" in message, message
+    assert f"[{table}] training: net_arch = [100000000] (5.2e+09 weights)" in message, message
+    assert "GB available" in message, message
     assert not out.exists()
+    if table == "ppo":  # and a rollout buffer too long (numpy's 30 TiB, or the kernel's kill)
+        with pytest.raises(MemoryError, match=r"rollouts of 400000000000 agent-steps \(n_steps x agents\)"):
+            train(xs.config_path(f"train/{trainer}"), out_dir=out, overrides={"ppo": {"n_steps": 10**9}})
+        assert not out.exists()
     # What the configs ship passes the same check (64 x 64: some 12 kB of weights).
     from baselines.train import check_policy_memory
 
