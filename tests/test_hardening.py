@@ -132,6 +132,13 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         # after its runs).
         (["theory", "--out", "afile"], ["afile: not a folder; expected a folder for the figure"]),
         (["train", TRAIN, "--out", "afile"], ["afile: not a folder; expected a folder for the training run"]),
+        # A render's frames stay in memory until the end: 128 GB here (more than a test
+        # machine has) are refused at the first frame instead of being killed later.
+        (
+            ["render", "--set", "world_width=2049", "--set", "world_height=2049"]
+            + ["--frames", "5000", "--every", "1", "--out", "a.gif"],
+            ["5000 frames of 2049 x 2079 pixels needs about 127.8 GB of memory"],
+        ),
         # An output naming an input: the input was overwritten.
         (["run", "bad.toml", "--events", "bad.toml"], ["--events bad.toml is the file given as config"]),
         (["sweep", "nobase_sweep.toml", "--out", "nobase_sweep.toml", "--force"], ["--out nobase_sweep.toml is the"]),

@@ -237,6 +237,13 @@ def render_episode(
     env = parallel_env(config, render_mode="rgb_array")
     obs, _ = env.reset(seed=seed)
     frames = [annotate(env.render(), label, 0)]
+    # The frames are kept until the episode ends, and a GIF copies them once more: a
+    # large world's (a 4096^2 world's frame is 50 MB) are refused up front, not killed.
+    from xsycon_env import _core
+
+    count = min(max_frames, int(config.max_ticks) // every + 2)
+    h, w = frames[0].shape[:2]
+    _core.check_memory(2 * count * frames[0].nbytes, f"{count} frames of {w} x {h} pixels")
     tick, interrupted = 0, False
     with tqdm(total=max_frames, unit="frame", desc=f"render {label}", mininterval=0.5) as bar:
         advance(bar, 1)
