@@ -243,6 +243,15 @@ def collect(
     pol = LearnedPolicy(model, seed=seed)
     if pol.observation is not None:
         config = config.replace(observation=pol.observation)
+    # Every carrier-tick's observation and action is kept, then copied once into one array
+    # and once more into the tree's features: refused up front if that would not fit.
+    from xsycon_env import _core
+
+    carrier_ticks = ticks * worlds * sum(config.replace(**s).num_carriers for s in settings)
+    _core.check_memory(
+        3 * carrier_ticks * (4 * len(config.observation_names) + 8),
+        f"{carrier_ticks:,} carrier-ticks ({ticks} ticks of {worlds} worlds in {len(settings)} settings)",
+    )
     obs_all, act_all = [], []
     total = len(settings) * ticks
     desc = f"distill: watching the model in {len(settings)} settings"

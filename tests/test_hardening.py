@@ -139,6 +139,12 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
             + ["--frames", "5000", "--every", "1", "--out", "a.gif"],
             ["5000 frames of 2049 x 2079 pixels needs about 127.8 GB of memory"],
         ),
+        # distill keeps every carrier-tick it watches: 1.6 TB of them are refused up front.
+        (
+            ["distill", str(Path(__file__).resolve().parents[1] / "results/ppo_baseline_40M/model.zip")]
+            + ["--out", "r.json", "--ticks", "1000000"],
+            ["5,920,000,000 carrier-ticks (1000000 ticks of 2 worlds in 64 settings) needs about", "of memory"],
+        ),
         # An output naming an input: the input was overwritten.
         (["run", "bad.toml", "--events", "bad.toml"], ["--events bad.toml is the file given as config"]),
         (["sweep", "nobase_sweep.toml", "--out", "nobase_sweep.toml", "--force"], ["--out nobase_sweep.toml is the"]),
