@@ -139,12 +139,12 @@ def check_ppo_memory(cfg: dict[str, Any], env_cfg: Any) -> None:
     folder is made: one sub-env per carrier of each world, SB3's defaults where unset, and
     MAPPO's critic also reading the pooled state (:class:`CentralStateVecEnv`)."""
     from xsycon_env import _core
-    from xsycon_env.central_state import pooled_shape
+    from xsycon_env.central_state import CELLS, pooled_shape
 
     ppo = cfg.get("ppo", {})
     observation = len(env_cfg.observation_names)
     if ppo.get("algorithm") == "MAPPO":
-        _, ph, pw = pooled_shape(env_cfg.world_height, env_cfg.world_width, 11)
+        _, ph, pw = pooled_shape(env_cfg.world_height, env_cfg.world_width, CELLS)
         observation += len(_core.STATE_CHANNELS) * ph * pw
     rollout = int(ppo.get("n_steps", 2048)) * int(cfg.get("vec", {}).get("num_worlds", 8)) * env_cfg.num_carriers
     arch = list(ppo.get("net_arch", [64, 64]))

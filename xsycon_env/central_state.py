@@ -25,6 +25,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from xsycon_env import _core
 
+#: The pooled state's side, in blocks, by default (33 x 33 -> 11 x 11 blocks of 3 x 3).
+CELLS = 11
+
 
 def pooled_shape(height: int, width: int, cells: int) -> tuple[int, int, int]:
     """(block side, pooled height, pooled width) of a ``height x width`` world."""
@@ -32,7 +35,7 @@ def pooled_shape(height: int, width: int, cells: int) -> tuple[int, int, int]:
     return block, math.ceil(height / block), math.ceil(width / block)
 
 
-def pool_state(state: np.ndarray, cells: int = 11) -> np.ndarray:
+def pool_state(state: np.ndarray, cells: int = CELLS) -> np.ndarray:
     """``state`` (channels, height, width) as log1p of its block means, flattened. Edge
     blocks of a world whose side is not a multiple of the block are padded with zeros."""
     c, h, w = state.shape
@@ -53,7 +56,7 @@ class CentralStateVecEnv(VecEnvWrapper):
     from a state one tick old.
     """
 
-    def __init__(self, venv: Any, cells: int = 11) -> None:
+    def __init__(self, venv: Any, cells: int = CELLS) -> None:
         self.inner = venv.env  # the VecEnv or SettingsVecEnv under the SB3 face
         cfg = self.inner.config
         self.cells = cells

@@ -1,7 +1,7 @@
-"""The files a user names: TOML read within the core's limit on a text file's length,
-devices refused where a file is read (``/dev/zero`` would be read forever), and output
-folders and text files whose errors name them, and outputs that would overwrite an
-input refused."""
+"""The files a user names. Read: TOML within the core's limit on a text file's length,
+and devices refused (``/dev/zero`` would be read forever). Written: output folders
+checked before the work, text whose failed write names the file and leaves no half of
+it (never removing a device), and no output that is also an input."""
 
 from __future__ import annotations
 
