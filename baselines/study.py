@@ -41,7 +41,15 @@ import tomllib
 
 from baselines.run_folder import held
 from baselines.saving import write_csv
-from baselines.train import NUMBER_RULES, load_training_config, number_error, read_tables, whole
+from baselines.train import (
+    NUMBER_RULES,
+    check_ppo_memory,
+    env_config,
+    load_training_config,
+    number_error,
+    read_tables,
+    whole,
+)
 from xsycon_env.files import write_text
 
 STUDY_KEYS = {"budget", "seeds", "eval_every", "eval_episodes", "eval_seed", "out_dir"}
@@ -112,9 +120,10 @@ def load_study(path: str | Path) -> dict[str, Any]:
         # Each arm's training config with its tables laid over it, checked now rather
         # than when its first run starts, after the arms before it have trained.
         try:
-            load_training_config(arm["config"], arm_overrides(out, arm))
-        except ValueError as e:
-            raise ValueError(f"{path}: [[arm]] {arm['name']!r}: {e}") from None
+            cfg = load_training_config(arm["config"], arm_overrides(out, arm))
+            check_ppo_memory(cfg, env_config(cfg))
+        except (ValueError, MemoryError) as e:
+            raise type(e)(f"{path}: [[arm]] {arm['name']!r}: {e}") from None
     return out
 
 

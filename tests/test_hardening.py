@@ -331,6 +331,22 @@ def test_a_bad_training_number_is_named_before_any_folder(table, key, value, wor
     assert not (tmp_path / "run").exists()
 
 
+def test_a_study_arm_too_large_for_memory_is_refused_before_the_first_run(tmp_path):
+    """Checked with the study's other rules, not when that arm's turn comes (an hour in)."""
+    from baselines.study import run_study
+
+    train = xs.config_path("train/ppo_baseline.toml")
+    (tmp_path / "s.toml").write_text(
+        f"[study]\nbudget = 1000\nseeds = [0]\neval_every = 1000\neval_episodes = 1\neval_seed = 1\n"
+        f'out_dir = "{tmp_path / "out"}"\n'
+        f'[[arm]]\nname = "small"\nconfig = "{train}"\n'
+        f'[[arm]]\nname = "huge"\nconfig = "{train}"\nppo = {{ net_arch = [100000000] }}\n'
+    )
+    with pytest.raises(MemoryError, match=r"s.toml: \[\[arm\]\] 'huge': .*net_arch = \[100000000\]"):
+        run_study(tmp_path / "s.toml", progress=False)
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("trainer, table", [("ppo_baseline.toml", "ppo"), ("rllib_ppo.toml", "rllib")])
 def test_networks_too_large_for_memory_are_refused_before_any_folder(trainer, table, tmp_path):
     """`net_arch = [100000000]` was killed by the kernel (24 GB resident, no message) and
