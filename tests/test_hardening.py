@@ -460,6 +460,26 @@ def test_a_sweep_never_writes_over_its_own_file(tmp_path):
     assert sweep.read_text() == text
 
 
+@pytest.mark.parametrize(
+    "kw, error, words",
+    [
+        ({"jobs": -1}, ValueError, "jobs: expected an integer from 1 to"),  # was OverflowError, unnamed
+        ({"jobs": 0}, ValueError, "jobs: expected an integer from 1 to"),
+        ({"jobs": 1.5}, TypeError, "jobs: expected an integer, got float 1.5"),
+        ({"seeds": -1}, ValueError, "seeds: expected an integer from 1 to"),
+        ({"seeds": True}, TypeError, "seeds: expected an integer, got bool True"),
+    ],
+)
+def test_sweep_arguments_from_python_are_named(kw, error, words, tmp_path):
+    out = tmp_path / "o.csv"
+    with pytest.raises(error, match=re.escape(words)):
+        xs.run_sweep(SWEEP, out, **kw)
+    if "seeds" in kw:  # Ray's driver opens the file through SweepRun
+        with pytest.raises(error, match=re.escape(words)):
+            xs._core.SweepRun(SWEEP, out, seeds=kw["seeds"])
+    assert not out.exists()
+
+
 def test_sweep_file_seed_errors(tmp_path):
     for text, word in [
         ("[sweep]\nseeds = []\n", "empty"),

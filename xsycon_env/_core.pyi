@@ -170,7 +170,7 @@ class SweepRun:
 def run_sweep(
     path: str | PathLike[str],
     out: str | PathLike[str],
-    jobs: int = 2,
+    jobs: int | None = None,
     resume: bool = False,
     seeds: int | None = None,
     progress: Callable[[int, int], object] | None = None,

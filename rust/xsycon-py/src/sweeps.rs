@@ -2,7 +2,7 @@
 //! the columns of a sweep file.
 
 use crate::config::overrides_from;
-use crate::convert::{detached, to_py_err};
+use crate::convert::{detached, to_py_err, whole_arg};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -35,7 +35,13 @@ pub(crate) fn progress_hook<'a>(
 
 /// The sweep in `path`, with `seeds` seeds if given and `overrides` (a dict of config
 /// keys, as `Config.load` takes) over every setting.
-fn load_spec(path: &Path, seeds: Option<u64>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<sweep::SweepSpec> {
+fn load_spec(
+    path: &Path,
+    seeds: Option<&Bound<'_, PyAny>>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<sweep::SweepSpec> {
+    // Named in its error (a bare OverflowError said only "can't convert negative int").
+    let seeds = seeds.filter(|s| !s.is_none()).map(|s| whole_arg(s, "seeds", 1, u64::MAX)).transpose()?;
     let mut spec = sweep::SweepSpec::load(path).map_err(to_py_err)?;
     if let Some(n) = seeds {
         spec = spec.with_seed_count(n).map_err(to_py_err)?;
@@ -49,19 +55,21 @@ fn load_spec(path: &Path, seeds: Option<u64>, overrides: Option<&Bound<'_, PyDic
 /// Run the sweep in `path` (see configs/paper_sweep.toml), writing rows to `out` as runs
 /// finish. Returns a dict: total, skipped, written, failures, interrupted.
 #[pyfunction]
-#[pyo3(signature = (path, out, jobs=2, resume=false, seeds=None, progress=None, force=false, overrides=None))]
+#[pyo3(signature = (path, out, jobs=None, resume=false, seeds=None, progress=None, force=false, overrides=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run_sweep<'py>(
     py: Python<'py>,
     path: PathBuf,
     out: PathBuf,
-    jobs: usize,
+    jobs: Option<&Bound<'py, PyAny>>,
     resume: bool,
-    seeds: Option<u64>,
+    seeds: Option<&Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
     force: bool,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    // Two by default; more threads than runs (or than `MAX_THREADS`) are never started.
+    let jobs = jobs.map(|j| whole_arg(j, "jobs", 1, u64::MAX)).transpose()?.unwrap_or(2) as usize;
     let spec = load_spec(&path, seeds, overrides)?;
     let opts = sweep::SweepOptions { out, jobs, resume, force };
     let mut py_error = None;
@@ -96,7 +104,7 @@ impl PySweepRun {
         out: PathBuf,
         resume: bool,
         force: bool,
-        seeds: Option<u64>,
+        seeds: Option<&Bound<'_, PyAny>>,
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let spec = load_spec(&path, seeds, overrides)?;
