@@ -480,6 +480,13 @@ def test_sweep_arguments_from_python_are_named(kw, error, words, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("kw", [{"jobs": -1}, {"jobs": 0}, {"seeds": -1}, {"seed_start": -1}])
+def test_validate_arguments_from_python_are_named(kw, reference_path):
+    ((name, value),) = kw.items()
+    with pytest.raises(ValueError, match=rf"^{name}: expected an integer from [01] to \d+, got {value}$"):
+        xs.validate(reference_path, **kw)
+
+
 def test_sweep_file_seed_errors(tmp_path):
     for text, word in [
         ("[sweep]\nseeds = []\n", "empty"),

@@ -185,8 +185,8 @@ def check_memory(bytes: int, what: str) -> None: ...
 def validate(
     path: str | PathLike[str],
     config: Config | None = None,
-    seeds: int = 10,
-    seed_start: int = 1,
-    jobs: int = 2,
+    seeds: int | None = None,
+    seed_start: int | None = None,
+    jobs: int | None = None,
     progress: Callable[[int, int], object] | None = None,
 ) -> list[dict[str, Any]]: ...

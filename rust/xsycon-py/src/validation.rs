@@ -2,7 +2,7 @@
 //! with them setting by setting.
 
 use crate::config::config_of;
-use crate::convert::{detached, to_py_err};
+use crate::convert::{detached, to_py_err, whole_arg};
 use crate::sweeps::progress_hook;
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
@@ -31,17 +31,24 @@ pub(crate) fn read_reference<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bo
 /// list of dicts: num_carriers, p_new_de, hazard, kappa, and per metric
 /// `{metric: (ours_mean, reference_mean, t)}` under "metrics".
 #[pyfunction]
-#[pyo3(signature = (path, config=None, seeds=10, seed_start=1, jobs=2, progress=None))]
+#[pyo3(signature = (path, config=None, seeds=None, seed_start=None, jobs=None, progress=None))]
 pub(crate) fn validate<'py>(
     py: Python<'py>,
     path: PathBuf,
     config: Option<&Bound<'py, PyAny>>,
-    seeds: u64,
-    seed_start: u64,
-    jobs: usize,
+    seeds: Option<&Bound<'py, PyAny>>,
+    seed_start: Option<&Bound<'py, PyAny>>,
+    jobs: Option<&Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let cfg = config_of(config)?;
+    // Named in their errors (a negative one was a bare OverflowError); 10 seeds from 1 on
+    // two threads by default.
+    let whole = |v: Option<&Bound<'py, PyAny>>, name: &str, min: u64, default: u64| {
+        v.filter(|v| !v.is_none()).map(|v| whole_arg(v, name, min, u64::MAX)).transpose().map(|v| v.unwrap_or(default))
+    };
+    let (seeds, seed_start) = (whole(seeds, "seeds", 0, 10)?, whole(seed_start, "seed_start", 0, 1)?);
+    let jobs = whole(jobs, "jobs", 1, 2)? as usize;
     if seeds < 2 {
         return Err(PyValueError::new_err("seeds: expected at least 2 (Welch's t needs a variance)"));
     }
