@@ -487,6 +487,18 @@ def test_validate_arguments_from_python_are_named(kw, reference_path):
         xs.validate(reference_path, **kw)
 
 
+@pytest.mark.parametrize("seed, error", [(-5, ValueError), (2**64, ValueError), (1.5, TypeError), (True, TypeError)])
+def test_the_sb3_face_checks_a_seed_when_it_is_given(seed, error):
+    """SB3's `VecEnv.seed` only stores the seed; ours was refused at the next reset, and
+    int() had turned 1.5 into 1."""
+    from xsycon_env.sb3 import XSyconVecEnv
+
+    venv = XSyconVecEnv(xs.load_config(), num_worlds=1, seed=0)
+    with pytest.raises(error, match="^seed: expected an integer"):
+        venv.seed(seed)
+    assert venv.seed(7)[0] == 7  # and a good one still seeds the next reset
+
+
 def test_sweep_file_seed_errors(tmp_path):
     for text, word in [
         ("[sweep]\nseeds = []\n", "empty"),

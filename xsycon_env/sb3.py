@@ -70,6 +70,12 @@ class XSyconVecEnv(SB3VecEnv):
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         if seed is None:
             seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
+        # Checked now, as the core checks it, rather than at the next reset (int() also
+        # turned 1.5 into 1).
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise TypeError(f"seed: expected an integer, got {type(seed).__name__} {seed!r}")
+        if not 0 <= seed <= 2**64 - 1:
+            raise ValueError(f"seed: expected an integer from 0 to {2**64 - 1}, got {seed}")
         self._next_seed = int(seed)
         return [seed + int(w) for w in self._world_of]
 
