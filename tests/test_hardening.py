@@ -499,6 +499,16 @@ def test_the_sb3_face_checks_a_seed_when_it_is_given(seed, error):
     assert venv.seed(7)[0] == 7  # and a good one still seeds the next reset
 
 
+def test_the_rllib_env_names_a_misspelt_key_and_a_bad_seed():
+    pytest.importorskip("ray.rllib")
+    from xsycon_env.rllib_env import XSyconMultiAgentEnv
+
+    with pytest.raises(ValueError, match=r"env_config: unknown keys \['sed'\]"):
+        XSyconMultiAgentEnv({"sed": 3})  # was ignored: seed 0
+    with pytest.raises(TypeError, match="seed: expected an integer, got float 1.5"):
+        XSyconMultiAgentEnv({"seed": 1.5})  # was int()'ed to 1
+
+
 def test_sweep_file_seed_errors(tmp_path):
     for text, word in [
         ("[sweep]\nseeds = []\n", "empty"),

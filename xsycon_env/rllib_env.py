@@ -25,8 +25,14 @@ class XSyconMultiAgentEnv(MultiAgentEnv):
     def __init__(self, config: dict[str, Any] | None = None) -> None:
         super().__init__()
         config = dict(config or {})
+        # RLlib hands the env_config dict over as it was written: a misspelt key ("sed")
+        # would be ignored without a word.
+        unknown = sorted(set(config) - {"config", "seed"})
+        if unknown:
+            raise ValueError(f"env_config: unknown keys {unknown}; expected 'config' (a TOML text) and 'seed'")
         cfg = _core.Config.from_toml(config["config"]) if "config" in config else _core.Config.load(None, None)
-        self._env = VecEnv(cfg, num_worlds=1, seed=int(config.get("seed", 0)), threads=1)
+        # The seed as given: the VecEnv names a bad one (int() turned 1.5 into 1).
+        self._env = VecEnv(cfg, num_worlds=1, seed=config.get("seed", 0), threads=1)
         self.possible_agents = [f"carrier_{i}" for i in range(self._env.num_carriers)]
         self.agents = list(self.possible_agents)
         self.observation_spaces = {a: self._env.observation_space for a in self.possible_agents}
