@@ -488,15 +488,23 @@ def test_validate_arguments_from_python_are_named(kw, reference_path):
 
 
 @pytest.mark.parametrize("seed, error", [(-5, ValueError), (2**64, ValueError), (1.5, TypeError), (True, TypeError)])
-def test_the_sb3_face_checks_a_seed_when_it_is_given(seed, error):
+def test_the_faces_that_keep_a_seed_check_it_when_it_is_given(seed, error):
     """SB3's `VecEnv.seed` only stores the seed; ours was refused at the next reset, and
-    int() had turned 1.5 into 1."""
+    int() had turned 1.5 into 1 (in the settings-drawing env too)."""
     from xsycon_env.sb3 import XSyconVecEnv
 
     venv = XSyconVecEnv(xs.load_config(), num_worlds=1, seed=0)
     with pytest.raises(error, match="^seed: expected an integer"):
         venv.seed(seed)
     assert venv.seed(7)[0] == 7  # and a good one still seeds the next reset
+    # The settings-drawing env keeps its seed too (numpy's RNG is made at its reset).
+    from xsycon_env.settings import SettingsVecEnv
+
+    dist = {"num_carriers": [10, 25]}
+    with pytest.raises(error, match="^seed: expected an integer"):
+        SettingsVecEnv(None, dist, num_worlds=1, seed=seed)
+    with pytest.raises(error, match="^seed: expected an integer"):
+        SettingsVecEnv(None, dist, num_worlds=1, seed=0).reset(seed=seed)
 
 
 def test_the_rllib_env_names_a_misspelt_key_and_a_bad_seed():

@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 
 from xsycon_env import _core
 from xsycon_env.settings import SettingsDistribution, SettingsVecEnv
-from xsycon_env.vector import VecEnv
+from xsycon_env.vector import VecEnv, checked_seed
 
 
 class XSyconVecEnv(SB3VecEnv):
@@ -70,13 +70,7 @@ class XSyconVecEnv(SB3VecEnv):
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         if seed is None:
             seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
-        # Checked now, as the core checks it, rather than at the next reset (int() also
-        # turned 1.5 into 1).
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-            raise TypeError(f"seed: expected an integer, got {type(seed).__name__} {seed!r}")
-        if not 0 <= seed <= 2**64 - 1:
-            raise ValueError(f"seed: expected an integer from 0 to {2**64 - 1}, got {seed}")
-        self._next_seed = int(seed)
+        self._next_seed = checked_seed(seed)  # now, not at the next reset
         return [seed + int(w) for w in self._world_of]
 
     def step_async(self, actions: np.ndarray) -> None:

@@ -33,7 +33,7 @@ from gymnasium import spaces
 
 from xsycon_env import _core
 from xsycon_env.config import SCENARIO_TABLES, resolve_config, scenario_tables
-from xsycon_env.vector import VecEnv, checked_actions
+from xsycon_env.vector import VecEnv, checked_actions, checked_seed
 from xsycon_env.xsycon_v0 import observation_bounds
 
 #: The table a training config uses for the distribution of settings.
@@ -184,8 +184,7 @@ class SettingsVecEnv:
             raise ValueError("env.turns: a SettingsVecEnv steps whole ticks (turns = 'simultaneous')")
         if isinstance(num_worlds, bool) or not isinstance(num_worlds, int) or num_worlds < 1:
             raise ValueError(f"num_worlds: expected an integer >= 1, got {num_worlds!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
+        seed = checked_seed(seed)
         self.distribution = (
             distribution
             if isinstance(distribution, SettingsDistribution)
@@ -234,7 +233,7 @@ class SettingsVecEnv:
         """Start a new episode in every world; ``seed`` restarts the worlds' streams
         (None: the constructor's seed the first time, then each stream continues)."""
         if seed is not None or not self._worlds:
-            s = self._seed if seed is None else int(seed)
+            s = self._seed if seed is None else checked_seed(seed)
             self._rngs = [np.random.default_rng([s, i]) for i in range(self.num_worlds)]
         for w in range(self.num_worlds):
             self._new_episode(w)

@@ -14,6 +14,17 @@ from xsycon_env.config import resolve_config
 from xsycon_env.xsycon_v0 import observation_bounds
 
 
+def checked_seed(seed: Any) -> int:
+    """``seed`` as the core takes it, an integer from 0 to 2^64 - 1, or the core's
+    TypeError / ValueError: for the faces that keep a seed for later (``int()`` would
+    turn 1.5 into 1)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed: expected an integer, got {type(seed).__name__} {seed!r}")
+    if not 0 <= seed <= 2**64 - 1:
+        raise ValueError(f"seed: expected an integer from 0 to {2**64 - 1}, got {seed}")
+    return int(seed)
+
+
 def checked_actions(actions: Any, num_agents: int, whose: Callable[[int], str]) -> np.ndarray:
     """``actions`` as a contiguous int64 array of ``num_agents`` actions in 0..6, or a
     TypeError / ValueError naming the first bad agent (``whose(k)`` says where it is)."""
