@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from baselines.train import NUMBER_RULES, check_net_arch, check_numbers, number, read_tables, whole
+from baselines.train import NET_ARCH, NUMBER_RULES, check_net_arch, check_numbers, number, read_tables, whole
 
 RLLIB_KEYS = {
     "address",
@@ -57,6 +57,11 @@ RLLIB_NUMBER_RULES = {
 #: How RLlib reaches the env: ``native`` (xsycon_env.rllib_env, RLlib's MultiAgentEnv over the
 #: Rust world) or ``pettingzoo`` (the ParallelEnv through RLlib's ParallelPettingZooEnv).
 ENVS = ("native", "pettingzoo")
+
+#: The batch sizes where `[rllib]` is silent, in agent-steps (the trainer and the memory
+#: check before it).
+TRAIN_BATCH_SIZE = 25_600
+MINIBATCH_SIZE = 6_400
 POLICY = "shared"
 #: The SPEC metrics logged per ended episode (``episode/NAME`` in RLlib's results).
 EPISODE_METRICS = ("miss_rate", "mean_latency", "mean_ttfr", "service_throughput")
@@ -126,11 +131,11 @@ def train_rllib(
     rl = cfg.get("rllib", {})
     check_policy_memory(
         f"{cfg['_path']}: [rllib]",
-        list(rl.get("net_arch", [64, 64])),
+        list(rl.get("net_arch", NET_ARCH)),
         len(env_cfg.observation_names),
         _core.NUM_ACTIONS,
-        int(rl.get("minibatch_size", 6_400)),
-        int(rl.get("train_batch_size", 25_600)),
+        int(rl.get("minibatch_size", MINIBATCH_SIZE)),
+        int(rl.get("train_batch_size", TRAIN_BATCH_SIZE)),
     )
     with training_folder(output_folder(cfg, out_dir, "runs/rllib"), "checkpoint", force) as out:
         return _train_rllib(cfg, out, env_cfg, total_timesteps, seed, address)
@@ -176,13 +181,13 @@ def _train_rllib(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, 
     started = connect(str(address or configured))
     try:
         register_env("xsycon_v0", make_env)
-        hidden = list(rl.pop("net_arch", [64, 64]))
+        hidden = list(rl.pop("net_arch", NET_ARCH))
         runners = int(rl.pop("num_env_runners", 1))
         envs_per_runner = int(rl.pop("num_envs_per_env_runner", 1))
         fragment = int(rl.pop("rollout_fragment_length", 64))
         # RLlib counts a multi-agent batch in env steps (ticks): one tick = C agent-steps.
-        batch_ticks = max(1, int(rl.pop("train_batch_size", 25_600)) // carriers)
-        minibatch_ticks = max(1, int(rl.pop("minibatch_size", 6_400)) // carriers)
+        batch_ticks = max(1, int(rl.pop("train_batch_size", TRAIN_BATCH_SIZE)) // carriers)
+        minibatch_ticks = max(1, int(rl.pop("minibatch_size", MINIBATCH_SIZE)) // carriers)
         config = (
             PPOConfig()
             .environment("xsycon_v0")

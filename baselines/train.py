@@ -109,6 +109,12 @@ def check_net_arch(path: Path, cfg: dict[str, Any], table: str) -> None:
         )
 
 
+#: Defaults where a training config is silent, shared by the trainers and the memory
+#: check before them: the hidden layers, and the worlds of the SB3 vector env.
+NET_ARCH = [64, 64]
+NUM_WORLDS = 8
+
+
 def check_policy_memory(
     where: str, arch: list[int], observation: int, actions: int, minibatch: int, rollout: int = 0
 ) -> None:
@@ -146,8 +152,9 @@ def check_ppo_memory(cfg: dict[str, Any], env_cfg: Any) -> None:
     if ppo.get("algorithm") == "MAPPO":
         _, ph, pw = pooled_shape(env_cfg.world_height, env_cfg.world_width, CELLS)
         observation += len(_core.STATE_CHANNELS) * ph * pw
-    rollout = int(ppo.get("n_steps", 2048)) * int(cfg.get("vec", {}).get("num_worlds", 8)) * env_cfg.num_carriers
-    arch = list(ppo.get("net_arch", [64, 64]))
+    worlds = int(cfg.get("vec", {}).get("num_worlds", NUM_WORLDS))
+    rollout = int(ppo.get("n_steps", 2048)) * worlds * env_cfg.num_carriers
+    arch = list(ppo.get("net_arch", NET_ARCH))
     minibatch = min(int(ppo.get("batch_size", 64)), rollout)
     check_policy_memory(f"{cfg['_path']}: [ppo]", arch, observation, _core.NUM_ACTIONS, minibatch, rollout)
 
@@ -370,7 +377,7 @@ def _train(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, seed, 
             distribution = SettingsDistribution(cfg["distribution"], env_cfg, base_dir=cfg["_path"].parent)
         venv = XSyconVecEnv(
             env_cfg,
-            num_worlds=int(vec.get("num_worlds", 8)),
+            num_worlds=int(vec.get("num_worlds", NUM_WORLDS)),
             seed=int(vec.get("seed", seed)),
             threads=int(vec.get("threads", 0)),
             distribution=distribution,
@@ -378,7 +385,7 @@ def _train(cfg: dict[str, Any], out: Path, env_cfg: Any, total_timesteps, seed, 
     except ValueError as e:
         raise ValueError(f"{cfg['_path']}: {e}") from None
     algorithm = ppo.pop("algorithm", "PPO")
-    policy_kwargs: dict[str, Any] = {"net_arch": list(ppo.pop("net_arch", [64, 64]))}
+    policy_kwargs: dict[str, Any] = {"net_arch": list(ppo.pop("net_arch", NET_ARCH))}
     policy_kwargs.update({k: ppo.pop(k) for k in POLICY_KEYS if k in ppo})
     # torch's own thread pool next to the env's: an LSTM's many small kernels then spend
     # their time waiting on each other (RecurrentPPO: 120 agent-steps/s with 2 threads, 9,300

@@ -82,14 +82,21 @@ fn lock_path_name(path: &Path) -> String {
     path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned())
 }
 
-/// Whether `path` still names the open `file`.
+/// Whether two metadata are of one file (device and inode): links and other spellings of
+/// a path are the same file.
 #[cfg(unix)]
-fn still_at(file: &std::fs::File, path: &Path) -> bool {
+fn same_identity(a: std::io::Result<std::fs::Metadata>, b: std::io::Result<std::fs::Metadata>) -> bool {
     use std::os::unix::fs::MetadataExt;
-    match (file.metadata(), std::fs::metadata(path)) {
+    match (a, b) {
         (Ok(a), Ok(b)) => (a.dev(), a.ino()) == (b.dev(), b.ino()),
         _ => false,
     }
+}
+
+/// Whether `path` still names the open `file`.
+#[cfg(unix)]
+fn still_at(file: &std::fs::File, path: &Path) -> bool {
+    same_identity(file.metadata(), std::fs::metadata(path))
 }
 
 #[cfg(not(unix))]
@@ -97,15 +104,10 @@ fn still_at(_file: &std::fs::File, path: &Path) -> bool {
     path.exists()
 }
 
-/// Whether `a` and `b` name the same existing file (by device and inode on Unix: links
-/// and other spellings of the path too).
+/// Whether `a` and `b` name the same existing file ([`same_identity`] on Unix).
 #[cfg(unix)]
 fn same_file(a: &Path, b: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
-    match (std::fs::metadata(a), std::fs::metadata(b)) {
-        (Ok(a), Ok(b)) => (a.dev(), a.ino()) == (b.dev(), b.ino()),
-        _ => false,
-    }
+    same_identity(std::fs::metadata(a), std::fs::metadata(b))
 }
 
 #[cfg(not(unix))]
