@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -138,10 +139,15 @@ ANIMATION_SUFFIXES = (".gif", ".mp4")
 def check_animation_path(path: str | os.PathLike[str]) -> Path:
     """Check, before any frame is drawn, that ``path`` can be written: a .gif, or an
     .mp4 with the ffmpeg program available. Raises ValueError or RuntimeError."""
+    from xsycon_env.files import refuse_special_file
+
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in ANIMATION_SUFFIXES:
         raise ValueError(f"{path}: expected a .gif or .mp4 file name")
+    if path.is_dir():
+        raise ValueError(f"{path}: a folder; expected the animation's file name")
+    refuse_special_file(path, str(path), "the animation's file name")
     if suffix == ".mp4":
         from matplotlib import animation
 
@@ -178,11 +184,30 @@ def annotate(img: np.ndarray, title: str, tick: int) -> np.ndarray:
 
 
 def write_animation(frames: list[np.ndarray], path: str | os.PathLike[str], fps: int = 10) -> Path:
-    """Write frames as an animated GIF (Pillow) or, for .mp4, a video (matplotlib + ffmpeg)."""
+    """Write frames as an animated GIF (Pillow) or, for .mp4, a video (matplotlib + ffmpeg).
+
+    The animation is written beside ``path`` under a hidden name and renamed into place
+    when whole: a failed or interrupted write (a GIF of 800 frames takes some 20 s)
+    leaves no half file and keeps whatever ``path`` held before."""
+    from xsycon_env.files import remove_written
+
     path = check_animation_path(path)
     if not frames:
         raise ValueError("write_animation: no frames")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    final = Path(os.path.realpath(path))  # a link keeps pointing at the animation
+    final.parent.mkdir(parents=True, exist_ok=True)
+    # The suffix stays last: it picks the format (Pillow's, ffmpeg's container).
+    partial = final.with_name(f".{final.stem}.partial{final.suffix}")
+    try:
+        _write_frames(frames, partial, fps)
+        os.replace(partial, final)
+    except BaseException:
+        remove_written(partial)
+        raise
+    return path
+
+
+def _write_frames(frames: list[np.ndarray], path: Path, fps: int) -> None:
     if path.suffix.lower() == ".gif":
         from PIL import Image
 
@@ -206,7 +231,6 @@ def write_animation(frames: list[np.ndarray], path: str | os.PathLike[str], fps:
                 im.set_data(f)
                 writer.grab_frame()
         plt.close(fig)
-    return path
 
 
 def render_episode(
@@ -224,7 +248,8 @@ def render_episode(
     dict to the action dict, e.g. a baselines policy's ``act_dict``) and write every
     ``every``-th tick (``max_frames`` frames at most) as an animation, each frame titled
     with ``label`` and its tick. Ctrl-C stops the episode and writes the frames drawn so
-    far. Returns (path, frames written, interrupted)."""
+    far; a Ctrl-C during the write stops it, leaves ``out`` as it was and raises
+    ``KeyboardInterrupt`` saying so. Returns (path, frames written, interrupted)."""
     from tqdm.auto import tqdm
 
     from xsycon_env.progress import advance
@@ -257,4 +282,15 @@ def render_episode(
         except KeyboardInterrupt:
             interrupted = True
     env.close()
-    return write_animation(frames, out, fps=fps), len(frames), interrupted
+    if interrupted:
+        print(
+            f"render: stopped at tick {tick}; writing the {len(frames)} frames drawn so far to {out} "
+            "(Ctrl-C again to skip the write)",
+            file=sys.stderr,
+            flush=True,
+        )
+    try:
+        return write_animation(frames, out, fps=fps), len(frames), interrupted
+    except KeyboardInterrupt:
+        kept = "is unchanged" if os.path.lexists(out) else "was not written"
+        raise KeyboardInterrupt(f"the write of the {len(frames)} frames was stopped; {out} {kept}") from None
