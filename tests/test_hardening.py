@@ -65,6 +65,9 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["snapshot", "--tick", "-1", "--out", "a.png"], ["--tick"]),
         # It used to draw the run's last tick, 5000, and say nothing.
         (["snapshot", "--tick", str(10**20), "--out", "a.png"], [f"tick {10**20}", "max_ticks = 5000"]),
+        # Both used to be found by matplotlib after the run.
+        (["snapshot", "--tick", "3", "--out", "s.txt"], ["s.txt: expected a .png file name"]),
+        (["snapshot", "--tick", "3", "--out", "."], [".: a folder; expected the figure's file name"]),
         (["eval", "--episodes", "0", "--policy", "greedy"], ["--episodes"]),
         (["eval", "--seed", "-1", "--policy", "greedy"], ["--seed"]),
         (["eval", "--grid", "nosuch.toml", "--policy", "random"], ["nosuch.toml"]),

@@ -135,6 +135,22 @@ def _made_by(fig: Any, made_by: str) -> dict[str, Any]:
     return {"metadata": {"Description": f"made by: {made_by}"}}
 
 
+def check_figure_path(path: str | os.PathLike[str]) -> Path:
+    """Check, before a run that may take minutes, that a figure can be saved at ``path``:
+    not a folder, and a format matplotlib writes (``.png``; no suffix is PNG). Raises
+    ``ValueError`` naming the path."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path}: a folder; expected the figure's file name (.png)")
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = path.suffix[1:].lower()
+    if suffix and suffix not in formats:
+        raise ValueError(f"{path}: expected a .png file name (or one of .{', .'.join(sorted(formats))})")
+    return path
+
+
 def save_figure(fig: Any, path: str | os.PathLike[str], **savefig_kwargs: Any) -> Path:
     """``fig.savefig(path, **savefig_kwargs)``, then the figure is closed. A write that
     fails on a full disk raises an OSError without a file name; it is raised again
@@ -449,6 +465,7 @@ def snapshot(
     from xsycon_env import Simulation
     from xsycon_env.progress import step_with_bar
 
+    check_figure_path(out)
     sim = Simulation(config, seed=seed)
     if tick > sim.config.max_ticks:
         # Drawn at the run's last tick instead, the picture would not be the one asked for.
