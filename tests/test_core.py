@@ -113,6 +113,16 @@ def test_config_round_trips_and_pickles():
     assert cfg.to_dict()["kappa"] == 1.2
 
 
+def test_config_is_made_as_its_repr_shows():
+    """`xs.Config(kappa=1.6)` is the paper defaults with that key, as `load_config`; it
+    used to be PyO3's "cannot create 'xsycon_env._core.Config' instances"."""
+    cfg = xs.Config(kappa=1.6, reward={"team": True})
+    assert cfg == xs.load_config(kappa=1.6, reward={"team": True}) and repr(xs.Config(kappa=1.6)) == "Config(kappa=1.6)"
+    assert xs.Config() == xs.load_config()
+    with pytest.raises(xs.ConfigError, match="unknown key `kapa`; did you mean `kappa`"):
+        xs.Config(kapa=1.6)
+
+
 def test_same_seed_same_run_and_different_seed_differs():
     cfg = xs.load_config(max_ticks=800)
     a = xs.Simulation(cfg, seed=3, record_events=True)

@@ -70,7 +70,8 @@ pub(crate) fn overrides_from(overrides: Option<&Bound<'_, PyDict>>) -> PyResult<
 }
 
 /// A validated model configuration. Field names are SPEC's parameter names; read them
-/// as attributes (`cfg.kappa`, `cfg.reward["team"]`).
+/// as attributes (`cfg.kappa`, `cfg.reward["team"]`). Made as `Config(kappa=1.6)` (the
+/// paper defaults and those keys) or `load_config(path, **overrides)` (a file's keys too).
 #[pyclass(name = "Config", module = "xsycon_env._core", frozen, from_py_object)]
 #[derive(Clone)]
 pub(crate) struct PyConfig {
@@ -79,6 +80,14 @@ pub(crate) struct PyConfig {
 
 #[pymethods]
 impl PyConfig {
+    /// The paper defaults with `overrides` (keyword arguments, as `load_config`'s):
+    /// `Config(kappa=1.6)`, the form its repr shows.
+    #[new]
+    #[pyo3(signature = (**overrides))]
+    fn new(overrides: Option<&Bound<'_, PyDict>>) -> PyResult<PyConfig> {
+        Self::load(None, overrides)
+    }
+
     /// Load `path` (a TOML file of overrides; None = the paper defaults) and apply
     /// `overrides` (a dict; nested dicts or dotted keys reach `observation`/`reward`).
     #[staticmethod]
