@@ -216,6 +216,25 @@ def test_a_bad_message_is_answered_and_the_session_goes_on(server, bad, words):
         assert isinstance(ws.recv(timeout=30), bytes)  # still served
 
 
+def test_a_refused_setup_keeps_the_values_the_session_had(server):
+    """A slider value the config refuses is answered and dropped: it used to be kept, so
+    every later setup failed on it until the slider itself was moved back."""
+    import json
+
+    from websockets.sync.client import connect
+
+    port, _ = server
+    with connect(f"ws://127.0.0.1:{port}/ws", open_timeout=30) as ws:
+        assert json.loads(ws.recv(timeout=30))["type"] == "hello"
+        assert isinstance(ws.recv(timeout=30), bytes)
+        ws.send('{"cmd": "setup", "params": {"num_carriers": 100000}}')
+        reply = json.loads(ws.recv(timeout=30))
+        assert reply["type"] == "error" and "num_carriers" in reply["message"], reply
+        ws.send('{"cmd": "setup", "params": {"kappa": 1.0}}')
+        frame = ws.recv(timeout=30)
+        assert isinstance(frame, bytes), frame  # the new world's frame, not the same error
+
+
 def test_a_port_in_use_is_refused_with_a_clear_message(server):
     port, _ = server
     r = subprocess.run(

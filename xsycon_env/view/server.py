@@ -108,41 +108,44 @@ class Session:
 
     def setup(self, params: dict[str, Any] | None = None, policy: str | None = None) -> None:
         """Build the world anew (NetLogo's setup) with these slider values and policy.
-        Raises ValueError/ConfigError with a message for the page on bad input."""
-        if policy is not None:
-            if policy not in self.policies:
-                raise ValueError(f"policy {policy!r}: expected one of {', '.join(self.policies)}")
-            self.policy_name = policy
+        Raises ValueError/ConfigError with a message for the page on bad input, and then
+        keeps the world, the values and the policy it had: a bad value is not kept to
+        fail every later setup."""
+        name = self.policy_name if policy is None else policy
+        if name not in self.policies:
+            raise ValueError(f"policy {name!r}: expected one of {', '.join(self.policies)}")
         if params is not None and not isinstance(params, dict):
             raise TypeError(f"params: expected an object of slider values, got {params!r}")
-        if params:
-            for k, v in params.items():
-                if k == "beaconing":
-                    self.beaconing = bool(v)
-                elif k in SLIDERS:
-                    self.params[k] = page_number(f"params.{k}", v, whole=k == "num_carriers")
-                else:
-                    raise ValueError(f"unknown parameter {k!r}; expected one of {', '.join([*SLIDERS, 'beaconing'])}")
-        over = dict(self.params)
-        if not self.beaconing:
+        values, beaconing = dict(self.params), self.beaconing
+        for k, v in (params or {}).items():
+            if k == "beaconing":
+                beaconing = bool(v)
+            elif k in SLIDERS:
+                values[k] = page_number(f"params.{k}", v, whole=k == "num_carriers")
+            else:
+                raise ValueError(f"unknown parameter {k!r}; expected one of {', '.join([*SLIDERS, 'beaconing'])}")
+        over = dict(values)
+        if not beaconing:
             over["beacon_bonus"] = 0.0
         config = self.base.replace(**over)
-        factory = self.policies[self.policy_name]
-        self.policy = None if factory is None else factory(config, self.seed)
-        observation = getattr(self.policy, "observation", None)
+        factory = self.policies[name]
+        acting = None if factory is None else factory(config, self.seed)
+        observation = getattr(acting, "observation", None)
         if observation is not None:
             config = config.replace(observation=observation)
-        self.config = config
-        self.history: list[dict[str, float]] = []
-        if self.policy is None:
-            self.world: Any = _core.Simulation(config, seed=self.seed)
-            self.obs = None
+        if acting is None:
+            world: Any = _core.Simulation(config, seed=self.seed)
+            obs = rewards = None
         else:
-            self.world = _core.World(config, seed=self.seed)
+            world = _core.World(config, seed=self.seed)
             c, d = config.num_carriers, config.observation_size
-            self.obs = np.zeros((c, d), dtype=np.float32)
-            self.rewards = np.zeros(c, dtype=np.float32)
-            self.world.reset(self.obs, seed=self.seed)
+            obs = np.zeros((c, d), dtype=np.float32)
+            rewards = np.zeros(c, dtype=np.float32)
+            world.reset(obs, seed=self.seed)
+        # The new world is whole: only now does the session take it on.
+        self.policy_name, self.params, self.beaconing = name, values, beaconing
+        self.policy, self.config, self.world, self.obs, self.rewards = acting, config, world, obs, rewards
+        self.history: list[dict[str, float]] = []
         self.done = False
 
     def advance(self, ticks: int) -> None:
@@ -299,7 +302,9 @@ def create_app(base: _core.Config, policies: dict[str, PolicyFactory], seed: int
                             await ws.send_bytes(session.frame())
                     else:
                         raise ValueError(f"unknown command {cmd!r}")
-                except (ValueError, KeyError, TypeError) as e:
+                except (ValueError, KeyError, TypeError, RuntimeError, MemoryError) as e:
+                    # RuntimeError: SetupError (a world whose carriers cannot be placed) and
+                    # a policy's own; MemoryError: a world too large for this machine.
                     await ws.send_text(json.dumps({"type": "error", "message": str(e)}))
         except WebSocketDisconnect:
             return
