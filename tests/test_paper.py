@@ -10,8 +10,9 @@ import pytest
 from PIL import Image
 
 import xsycon_env as xs
-from xsycon_env.figures import make_figures, read_runs, snapshot
+from xsycon_env.figures import make_figures, read_runs
 from xsycon_env.paper import beacon_effect, bound_check, report
+from xsycon_env.snapshot import snapshot
 from xsycon_env.theory import fit_decay_length, hydraulic_length, steady_profile, throughput_bound
 
 

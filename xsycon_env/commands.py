@@ -259,7 +259,8 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_snapshot(args: argparse.Namespace) -> int:
-    from xsycon_env.figures import command_line, snapshot
+    from xsycon_env.figures import command_line
+    from xsycon_env.snapshot import snapshot
 
     title = Path(args.config).stem if args.config else "paper defaults"
     cfg = _config(args.config, args.set)
