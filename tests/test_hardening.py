@@ -95,6 +95,9 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         (["train", "nobase_train.toml"], ["nobase_train.toml: [env] base = 'gone.toml': no such file"]),
         (["report", "short_row.csv"], ["short_row.csv, line 2: 2 fields, the header has"]),
         (["report", "word.csv"], ["word.csv, line 3: num_carriers = 'ten'; expected a number"]),
+        # It printed the mean of the column, inf, as a finding.
+        (["report", "inf.csv"], ["inf.csv, line 3: miss_rate = 'inf'; expected a finite number"]),
+        (["figures", "nan.csv", "--out", "figs"], ["nan.csv, line 2: miss_rate = 'nan'; expected a finite number"]),
         (["report", "no_metric.csv"], ["no columns service_throughput"]),
         (["figures", "binary.csv", "--out", "figs"], ["binary.csv: not UTF-8 text"]),
         (["figures", "header_only.csv", "--out", "figs"], ["no runs"]),
@@ -161,6 +164,11 @@ def test_bad_cli_input_is_one_clean_line_and_exit_2(args, words, tmp_path):
     (tmp_path / "word.csv").write_text(
         "\n".join([",".join(columns), ",".join(row), ",".join(row).replace("1", "ten", 1)])
     )
+    miss = columns.index("miss_rate")
+    for name, line, value in (("inf.csv", 2, "inf"), ("nan.csv", 1, "nan")):
+        rows = [list(row), list(row)]
+        rows[line - 1][miss] = value
+        (tmp_path / name).write_text("\n".join(",".join(r) for r in [columns, *rows]) + "\n")
     kept = [c for c in columns if c != "service_throughput"]
     (tmp_path / "no_metric.csv").write_text(",".join(kept) + "\n" + ",".join(["1"] * len(kept)) + "\n")
     (tmp_path / "binary.csv").write_bytes(b"\xff\xfe\x00\x01")

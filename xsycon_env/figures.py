@@ -21,7 +21,8 @@ PHASE_THRESHOLD = 0.15  # "stable": miss rate below this
 LN256 = math.log(256)
 
 
-#: The columns the figures and the report read from a sweep CSV, each a number in every row.
+#: The columns the figures and the report read from a sweep CSV, each a finite number in
+#: every row (a sweep writes no NaN or infinity: a run that served nothing says -1).
 RUN_COLUMNS = (
     "num_carriers",
     "p_new_de",
@@ -73,6 +74,11 @@ def read_runs(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
                 i, v = next((i, v) for i, v in enumerate(column) if not _is_number(v))
                 raise ValueError(f"{path}, line {i + 2}: {k} = {v!r}; expected a number") from None
             out[k] = np.array(column)
+            continue
+        if k in RUN_COLUMNS and not np.isfinite(out[k]).all():
+            # A mean over rows with one inf or NaN would print as a finding.
+            i = int(np.flatnonzero(~np.isfinite(out[k]))[0])
+            raise ValueError(f"{path}, line {i + 2}: {k} = {column[i]!r}; expected a finite number")
     return out
 
 
