@@ -115,12 +115,20 @@ def test_config_round_trips_and_pickles():
 
 def test_config_is_made_as_its_repr_shows():
     """`xs.Config(kappa=1.6)` is the paper defaults with that key, as `load_config`; it
-    used to be PyO3's "cannot create 'xsycon_env._core.Config' instances"."""
-    cfg = xs.Config(kappa=1.6, reward={"team": True})
-    assert cfg == xs.load_config(kappa=1.6, reward={"team": True}) and repr(xs.Config(kappa=1.6)) == "Config(kappa=1.6)"
-    assert xs.Config() == xs.load_config()
+    used to be PyO3's "cannot create 'xsycon_env._core.Config' instances". The repr is
+    Python that makes an equal config (it was TOML: `true`, 300-digit floats)."""
+    cfg = xs.Config(kappa=1.6, reward={"team": True}, hazard=1e-300, diffusion="vonneumann4")
+    assert cfg == xs.load_config(kappa=1.6, reward={"team": True}, hazard=1e-300, diffusion="vonneumann4")
+    assert repr(cfg) == 'Config(diffusion="vonneumann4", hazard=1e-300, kappa=1.6, reward={"team": True})'
+    assert xs.Config() == xs.load_config() and repr(xs.Config()) == "Config()"
     with pytest.raises(xs.ConfigError, match="unknown key `kapa`; did you mean `kappa`"):
         xs.Config(kapa=1.6)
+
+
+@pytest.mark.parametrize("path", env_config_files(), ids=lambda p: str(p.relative_to(CONFIGS)))
+def test_every_config_file_evaluates_back_from_its_repr(path):
+    cfg = xs.load_config(path)
+    assert eval(repr(cfg), {"Config": xs.Config}) == cfg, repr(cfg)
 
 
 def test_same_seed_same_run_and_different_seed_differs():

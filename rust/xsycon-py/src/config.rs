@@ -139,12 +139,25 @@ impl PyConfig {
         Ok((ctor, (slf.get().inner.to_toml(),)))
     }
 
+    /// `Config(...)` with the keys that differ from the paper defaults (in a nested table,
+    /// its keys that differ), as Python literals: the text evaluates to an equal config.
     fn __repr__(&self) -> String {
-        let d = Config::default();
         let a: toml::Table = self.inner.to_toml().parse().expect("toml");
-        let b: toml::Table = d.to_toml().parse().expect("toml");
-        let diff: Vec<String> =
-            a.iter().filter(|(k, v)| b.get(*k) != Some(v)).map(|(k, v)| format!("{k}={v}")).collect();
+        let b: toml::Table = Config::default().to_toml().parse().expect("toml");
+        let diff: Vec<String> = a
+            .iter()
+            .filter(|(k, v)| b.get(*k) != Some(v))
+            .map(|(k, v)| match (v, b.get(k)) {
+                (toml::Value::Table(t), Some(toml::Value::Table(default))) => {
+                    let changed = t.iter().filter(|(k, v)| default.get(*k) != Some(v));
+                    format!(
+                        "{k}={{{}}}",
+                        changed.map(|(k, v)| format!("{k:?}: {}", py_literal(v))).collect::<Vec<_>>().join(", ")
+                    )
+                }
+                _ => format!("{k}={}", py_literal(v)),
+            })
+            .collect();
         format!("Config({})", diff.join(", "))
     }
 
@@ -155,6 +168,25 @@ impl PyConfig {
     #[getter]
     fn observation_names(&self) -> Vec<String> {
         env::observation_names(&self.inner)
+    }
+}
+
+/// A TOML value as the Python literal of the value `py_to_toml` takes back to it. A
+/// float is printed as Rust's shortest text that reads back to the same bits (`1e-300`,
+/// not 300 digits), which Python reads the same way.
+fn py_literal(v: &toml::Value) -> String {
+    use toml::Value;
+    let join = |items: Vec<String>| items.join(", ");
+    match v {
+        Value::String(s) => format!("{s:?}"),
+        Value::Integer(i) => i.to_string(),
+        Value::Float(f) => format!("{f:?}"),
+        Value::Boolean(b) => (if *b { "True" } else { "False" }).to_string(),
+        Value::Datetime(d) => format!("{:?}", d.to_string()),
+        Value::Array(a) => format!("[{}]", join(a.iter().map(py_literal).collect())),
+        Value::Table(t) => {
+            format!("{{{}}}", join(t.iter().map(|(k, v)| format!("{k:?}: {}", py_literal(v))).collect()))
+        }
     }
 }
 
