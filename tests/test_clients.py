@@ -27,7 +27,9 @@ def test_raw_env_is_bare_and_env_adds_the_standard_wrappers():
         agent = e.agent_selection
         # Refused at its own step, with the agent and the space named (the simultaneous
         # mode applies the actions only once all agents gave one).
-        with pytest.raises(ValueError, match=rf"{agent}.*action 7 is not an integer from 0 to 6"):
+        with pytest.raises(
+            ValueError, match=rf"^action of '{agent}' \(the agent_selection\): action 7 is not an integer from 0 to 6"
+        ):
             e.step(7)
         with pytest.raises(TypeError, match=rf"{agent}.*got 1.5"):
             e.step(1.5)

@@ -92,7 +92,7 @@ class XSyconAECEnv(SwarmEnvBase, AECEnv):
         if self.terminations[agent] or self.truncations[agent]:
             self._was_dead_step(action)
             return
-        a = check_action(agent, action)
+        a = check_action(agent, action, one=True)
         self._cumulative_rewards[agent] = 0.0
         tick_done, terminated, truncated = self._world.turn(a, self._rewards)
         if tick_done:

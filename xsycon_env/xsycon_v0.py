@@ -70,14 +70,17 @@ def state_space(config: _core.Config) -> spaces.Box:
     return spaces.Box(np.zeros(shape, np.float32), high, dtype=np.float32)
 
 
-def check_action(agent: str, v: Any) -> int:
-    """``v`` as an action of ``agent``, or a TypeError / ValueError naming both."""
+def check_action(agent: str, v: Any, one: bool = False) -> int:
+    """``v`` as an action of ``agent``, or a TypeError / ValueError naming both: as
+    ``actions['carrier_3']``, the entry of the dict a ParallelEnv's step takes, or with
+    ``one``, as the action an AEC env's step takes for ``agent_selection``."""
+    where = f"action of {agent!r} (the agent_selection)" if one else f"actions[{agent!r}]"
     if isinstance(v, np.ndarray) and v.shape == ():
         v = v.item()
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
-        raise TypeError(f"actions[{agent!r}]: expected {_core.ACTION_EXPECTED}, got {v!r}")
+        raise TypeError(f"{where}: expected {_core.ACTION_EXPECTED}, got {v!r}")
     if not 0 <= v < _core.NUM_ACTIONS:
-        raise ValueError(f"actions[{agent!r}]: action {v} is not {_core.ACTION_EXPECTED}")
+        raise ValueError(f"{where}: action {v} is not {_core.ACTION_EXPECTED}")
     return int(v)
 
 
@@ -428,5 +431,5 @@ class CheckedActions(wrappers.AssertOutOfBoundsWrapper):
         agent = self.agent_selection
         done = self.terminations.get(agent, False) or self.truncations.get(agent, False)
         if not (action is None and done):
-            action = check_action(agent, action)
+            action = check_action(agent, action, one=True)
         wrappers.BaseWrapper.step(self, action)
