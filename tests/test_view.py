@@ -212,6 +212,8 @@ def test_a_bad_message_is_answered_and_the_session_goes_on(server, bad, words):
         ws.send(bad)
         reply = json.loads(ws.recv(timeout=30))
         assert reply["type"] == "error" and words in reply["message"], reply
+        if '"setup"' in bad:  # a refused setup also sends the controls as they are
+            assert json.loads(ws.recv(timeout=30))["type"] == "hello"
         ws.send('{"cmd": "step"}')
         assert isinstance(ws.recv(timeout=30), bytes)  # still served
 
@@ -230,6 +232,9 @@ def test_a_refused_setup_keeps_the_values_the_session_had(server):
         ws.send('{"cmd": "setup", "params": {"num_carriers": 100000}}')
         reply = json.loads(ws.recv(timeout=30))
         assert reply["type"] == "error" and "num_carriers" in reply["message"], reply
+        # Then the controls as the world has them, for the page to show.
+        controls = json.loads(ws.recv(timeout=30))
+        assert controls["type"] == "hello" and controls["sliders"]["num_carriers"]["value"] == 25, controls
         ws.send('{"cmd": "setup", "params": {"kappa": 1.0}}')
         frame = ws.recv(timeout=30)
         assert isinstance(frame, bytes), frame  # the new world's frame, not the same error

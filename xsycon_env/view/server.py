@@ -280,6 +280,7 @@ def create_app(base: _core.Config, policies: dict[str, PolicyFactory], seed: int
                     text = await ws.receive_text()
                 # Whatever the page sends, a bad message is answered with an error for
                 # the page and the session goes on.
+                cmd = None
                 try:
                     msg = page_message(text)
                     cmd = msg["cmd"]
@@ -306,6 +307,8 @@ def create_app(base: _core.Config, policies: dict[str, PolicyFactory], seed: int
                     # RuntimeError: SetupError (a world whose carriers cannot be placed) and
                     # a policy's own; MemoryError: a world too large for this machine.
                     await ws.send_text(json.dumps({"type": "error", "message": str(e)}))
+                    if cmd == "setup":  # the controls back to the values the world has
+                        await ws.send_text(json.dumps(session.hello()))
         except WebSocketDisconnect:
             return
 
