@@ -201,7 +201,7 @@ def test_a_second_ctrl_c_skips_the_write_of_an_interrupted_render(tmp_path, monk
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("kind", ["folder", "device"])
+@pytest.mark.parametrize("kind", ["folder", "device", "pipe"])
 def test_an_animation_name_that_is_not_a_file_is_refused_before_the_episode(kind, tmp_path, capsys, monkeypatch):
     from xsycon_env import render
 
@@ -210,7 +210,10 @@ def test_an_animation_name_that_is_not_a_file_is_refused_before_the_episode(kind
         out.mkdir()
         expected = f"xsycon render: {out}: a folder; expected the animation's file name"
     else:
-        out.symlink_to("/dev/null")
+        if kind == "pipe":
+            os.mkfifo(out)
+        else:
+            out.symlink_to("/dev/null")
         expected = (
             f"xsycon render: {out}: a device or other special file, not a file; expected the animation's file name"
         )

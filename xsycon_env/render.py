@@ -139,15 +139,16 @@ ANIMATION_SUFFIXES = (".gif", ".mp4")
 def check_animation_path(path: str | os.PathLike[str]) -> Path:
     """Check, before any frame is drawn, that ``path`` can be written: a .gif, or an
     .mp4 with the ffmpeg program available. Raises ValueError or RuntimeError."""
-    from xsycon_env.files import refuse_special_file
-
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in ANIMATION_SUFFIXES:
         raise ValueError(f"{path}: expected a .gif or .mp4 file name")
     if path.is_dir():
         raise ValueError(f"{path}: a folder; expected the animation's file name")
-    refuse_special_file(path, str(path), "the animation's file name")
+    # The animation is renamed into place when whole (write_animation), which would put
+    # a file where a device or a pipe was.
+    if path.exists() and not path.is_file():
+        raise ValueError(f"{path}: a device or other special file, not a file; expected the animation's file name")
     if suffix == ".mp4":
         from matplotlib import animation
 
