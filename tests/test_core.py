@@ -125,6 +125,14 @@ def test_config_is_made_as_its_repr_shows():
         xs.Config(kapa=1.6)
 
 
+def test_a_simulation_and_a_vector_of_worlds_say_what_they_are():
+    sim = xs.Simulation(xs.Config(kappa=1.6), seed=3)
+    sim.step(10)
+    assert repr(sim) == "<Simulation at tick 10 of 5000: Config(kappa=1.6), seed 3>"
+    vec = xs.VecEnv(xs.Config(num_carriers=5), num_worlds=2, seed=7)
+    assert repr(vec) == "<VecEnv 2 worlds x 5 carriers: Config(num_carriers=5), seed 7>"
+
+
 @pytest.mark.parametrize("path", env_config_files(), ids=lambda p: str(p.relative_to(CONFIGS)))
 def test_every_config_file_evaluates_back_from_its_repr(path):
     cfg = xs.load_config(path)

@@ -85,6 +85,9 @@ class VecEnv:
         self._final = np.zeros((self.num_carriers, d), dtype=np.float32)
         self._seeded_once = False
 
+    def __repr__(self) -> str:
+        return f"<VecEnv {self.num_worlds} worlds x {self.num_carriers} carriers: {self.config!r}, seed {self._seed}>"
+
     def agents_of(self, w: int) -> slice:
         """The agents (rows of the buffers) of world ``w``."""
         c = self.num_carriers

@@ -141,7 +141,7 @@ impl PyConfig {
 
     /// `Config(...)` with the keys that differ from the paper defaults (in a nested table,
     /// its keys that differ), as Python literals: the text evaluates to an equal config.
-    fn __repr__(&self) -> String {
+    pub(crate) fn __repr__(&self) -> String {
         let a: toml::Table = self.inner.to_toml().parse().expect("toml");
         let b: toml::Table = Config::default().to_toml().parse().expect("toml");
         let diff: Vec<String> = a

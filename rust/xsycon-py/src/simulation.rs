@@ -13,6 +13,8 @@ use xsycon_core::Simulation;
 #[pyclass(name = "Simulation", module = "xsycon_env._core")]
 pub(crate) struct PySimulation {
     sim: Simulation,
+    /// The seed it was made with, for its repr.
+    seed: u64,
 }
 
 #[pymethods]
@@ -27,7 +29,15 @@ impl PySimulation {
     ) -> PyResult<Self> {
         let cfg = config_of(config)?;
         let seed = optional_seed(seed)?.unwrap_or(0);
-        detached(py, || Simulation::new(cfg, seed, record_events)).map(|sim| PySimulation { sim }).map_err(to_py_err)
+        detached(py, || Simulation::new(cfg, seed, record_events))
+            .map(|sim| PySimulation { sim, seed })
+            .map_err(to_py_err)
+    }
+
+    fn __repr__(&self) -> String {
+        let config = PyConfig { inner: self.sim.config().clone() };
+        let (tick, of) = (self.sim.ticks(), self.sim.config().max_ticks);
+        format!("<Simulation at tick {tick} of {of}: {}, seed {}>", config.__repr__(), self.seed)
     }
 
     /// Advance `n` ticks (fewer if the run ends); returns whether the run has ended.
