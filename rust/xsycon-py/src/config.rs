@@ -147,15 +147,17 @@ impl PyConfig {
         let diff: Vec<String> = a
             .iter()
             .filter(|(k, v)| b.get(*k) != Some(v))
-            .map(|(k, v)| match (v, b.get(k)) {
-                (toml::Value::Table(t), Some(toml::Value::Table(default))) => {
-                    let changed = t.iter().filter(|(k, v)| default.get(*k) != Some(v));
-                    format!(
-                        "{k}={{{}}}",
-                        changed.map(|(k, v)| format!("{k:?}: {}", py_literal(v))).collect::<Vec<_>>().join(", ")
-                    )
-                }
-                _ => format!("{k}={}", py_literal(v)),
+            .map(|(k, v)| {
+                let shown = match (v, b.get(k)) {
+                    (toml::Value::Table(t), Some(toml::Value::Table(default))) => toml::Value::Table(
+                        t.iter()
+                            .filter(|(k, v)| default.get(*k) != Some(v))
+                            .map(|(k, v)| (k.clone(), v.clone()))
+                            .collect(),
+                    ),
+                    _ => v.clone(),
+                };
+                format!("{k}={}", py_literal(&shown))
             })
             .collect();
         format!("Config({})", diff.join(", "))
