@@ -57,6 +57,10 @@ SLIDERS: dict[str, tuple[float, float, float]] = {
 MAX_TICKS_PER_FRAME = 2000
 #: Frames per second the server sends at most while running.
 MAX_FPS = 60
+#: Seconds of simulation a frame may take at most: a large world's ticks (a 1025 x 1025
+#: world runs some 100 a second) stop short of the speed asked for instead of leaving
+#: the page without an answer for seconds.
+FRAME_BUDGET = 0.25
 STATIC = Path(__file__).resolve().parent / "static"
 
 
@@ -148,10 +152,20 @@ class Session:
         self.history: list[dict[str, float]] = []
         self.done = False
 
-    def advance(self, ticks: int) -> None:
-        """Run ``ticks`` ticks (fewer if the run ends)."""
-        if self.done:
-            return
+    def advance(self, ticks: int, budget: float = FRAME_BUDGET) -> int:
+        """Run ``ticks`` ticks, fewer if the run ends or once ``budget`` seconds have gone
+        (in chunks that double from one tick, so a fast world reaches ``ticks`` in a few
+        calls); at least one unless the run has ended. Returns the ticks run."""
+        deadline = time.perf_counter() + budget
+        start, chunk = self.world.ticks, 1
+        while self.world.ticks - start < ticks and not self.done:
+            self._run(min(chunk, ticks - (self.world.ticks - start)))
+            chunk *= 2
+            if time.perf_counter() >= deadline:
+                break
+        return self.world.ticks - start
+
+    def _run(self, ticks: int) -> None:
         if self.policy is None:
             self.done = self.world.step(ticks)
             return
@@ -239,8 +253,11 @@ class Session:
             "type": "hello",
             "policies": list(self.policies),
             "policy": self.policy_name,
+            # A range holds the value the world has (a large world's carriers are more than
+            # the slider's 200), which the page would otherwise clamp and send back.
             "sliders": {
-                k: {"min": lo, "max": hi, "step": st, "value": self.params[k]} for k, (lo, hi, st) in SLIDERS.items()
+                k: {"min": min(lo, self.params[k]), "max": max(hi, self.params[k]), "step": st, "value": self.params[k]}
+                for k, (lo, hi, st) in SLIDERS.items()
             },
             "beaconing": self.beaconing,
             "max_ticks_per_frame": MAX_TICKS_PER_FRAME,
