@@ -528,6 +528,20 @@ def test_plain_install_finds_shipped_configs():
     assert os.path.samefile(xs.config_path("paper.toml").parent, Path(xs.__file__).parent / "configs")
 
 
+def test_a_shipped_config_named_from_elsewhere_in_python_points_at_config_path(tmp_path, monkeypatch):
+    """The command line finds `configs/NAME` among the shipped configs from any folder;
+    Python said only "No such file or directory (os error 2)"."""
+    monkeypatch.chdir(tmp_path)
+    for make in (xs.load_config, xs.parallel_env, xs.VecEnv):
+        with pytest.raises(FileNotFoundError, match=r"xs\.config_path\('scenarios/wind\.toml'\)"):
+            make("configs/scenarios/wind.toml")
+    with pytest.raises(OSError, match="configs/nothing.toml"):  # not shipped: the core's own error
+        xs.load_config("configs/nothing.toml")
+    (tmp_path / "configs").mkdir()
+    (tmp_path / "configs" / "paper.toml").write_text("kappa = 0.7\n")
+    assert xs.load_config("configs/paper.toml").kappa == 0.7  # a file of that name here is the one read
+
+
 def test_a_toml_text_given_as_a_path_is_one_line_that_says_so():
     """A config's text where its path belongs (an easy slip in a script) is named by its
     start and length, from Python and from the CLI, not echoed over 80 lines."""

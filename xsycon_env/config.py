@@ -43,8 +43,31 @@ def resolve_config(config: _core.Config | str | os.PathLike[str] | None, overrid
     if isinstance(config, _core.Config):
         return config.replace(**overrides) if overrides else config
     if config is None or isinstance(config, (str, os.PathLike)):
+        if config is not None:
+            refuse_missing_shipped_config(config)
         return _core.Config.load(Path(config) if config is not None else None, overrides or None)
     raise TypeError(f"config: expected a Config, a path to a TOML file or None, got {type(config).__name__}")
+
+
+def refuse_missing_shipped_config(path: str | os.PathLike[str]) -> None:
+    """Raise ``FileNotFoundError`` pointing at :func:`xsycon_env.config_path` if ``path`` is
+    ``configs/NAME``, missing here, and NAME is a config shipped with the package: the
+    command line finds it there (``find_config``), Python names it instead of guessing
+    (the core would say only "No such file or directory")."""
+    p = Path(path)
+    if len(p.parts) < 2 or p.parts[0] != "configs" or p.exists():
+        return
+    from xsycon_env import config_path
+
+    name = Path(*p.parts[1:]).as_posix()
+    try:
+        config_path(name)
+    except FileNotFoundError:
+        return
+    raise FileNotFoundError(
+        f"{path}: no such file here; expected a path, or the config shipped with xsycon, "
+        f"xs.config_path({name!r})"
+    )
 
 
 #: The scenario tables (docs/scenarios.md), each off unless present in a config.
