@@ -456,6 +456,8 @@ def test_huge_unsigned_actions_are_named_as_they_are():
         ({"jobs": 1.5}, TypeError, "jobs: expected an integer, got float 1.5"),
         ({"seeds": -1}, ValueError, "seeds: expected an integer from 1 to"),
         ({"seeds": True}, TypeError, "seeds: expected an integer, got bool True"),
+        # Was "'str' object is not callable", from the core at the first finished run.
+        ({"progress": "yes"}, TypeError, "progress: expected True, False or a callable taking (done, total)"),
     ],
 )
 def test_sweep_arguments_from_python_are_named(kw, error, words, tmp_path):

@@ -161,8 +161,11 @@ def run_sweep(
                 bar = tqdm(total=total, initial=done, unit="run", desc=f"sweep {Path(path).name}", mininterval=1.0)
             advance(bar, done)  # honours mininterval; 100% is printed once, by close()
 
-    elif progress is False:
+    elif progress is False or progress is None:
         callback = None
+    elif not callable(progress):
+        # Checked before any run: the core would call it at the first finished run.
+        raise TypeError(f"progress: expected True, False or a callable taking (done, total), got {progress!r}")
     try:
         return _run_sweep(
             Path(path),
