@@ -477,6 +477,12 @@ def test_validate_arguments_from_python_are_named(kw, reference_path):
         xs.validate(reference_path, **kw)
 
 
+def test_a_progress_that_cannot_be_called_is_named_before_any_run(reference_path):
+    # Was "'bool' object is not callable", at the first finished run.
+    with pytest.raises(TypeError, match=r"^progress: expected a callable taking \(done, total\) or None, got True$"):
+        xs.validate(reference_path, progress=True)
+
+
 @pytest.mark.parametrize("seed, error", [(-5, ValueError), (2**64, ValueError), (1.5, TypeError), (True, TypeError)])
 def test_the_faces_that_keep_a_seed_check_it_when_it_is_given(seed, error):
     """SB3's `VecEnv.seed` only stores the seed; ours was refused at the next reset, and

@@ -3,12 +3,24 @@
 
 use crate::config::overrides_from;
 use crate::convert::{detached, to_py_err, whole_arg};
-use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use xsycon_core::{sweep, Error, Summary};
+
+/// A `progress` argument: None, or a callable, checked before any run (the work would
+/// otherwise fail at its first report, with "'str' object is not callable").
+pub(crate) fn progress_arg(py: Python<'_>, progress: Option<Py<PyAny>>) -> PyResult<Option<Py<PyAny>>> {
+    match progress {
+        Some(p) if !p.bind(py).is_callable() => Err(PyTypeError::new_err(format!(
+            "progress: expected a callable taking (done, total) or None, got {}",
+            p.bind(py).repr().map(|r| r.to_string()).unwrap_or_else(|_| "an object".into())
+        ))),
+        p => Ok(p),
+    }
+}
 
 /// Progress callback plumbing: call `progress(done, total)` with the GIL and check for
 /// Ctrl-C; any Python error stops the work and is re-raised afterwards.
@@ -70,6 +82,7 @@ pub(crate) fn run_sweep<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     // Two by default; more threads than runs (or than `MAX_THREADS`) are never started.
     let jobs = jobs.map(|j| whole_arg(j, "jobs", 1, u64::MAX)).transpose()?.unwrap_or(2) as usize;
+    let progress = progress_arg(py, progress)?;
     let spec = load_spec(&path, seeds, overrides)?;
     let opts = sweep::SweepOptions { out, jobs, resume, force };
     let mut py_error = None;

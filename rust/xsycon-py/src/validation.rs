@@ -3,7 +3,7 @@
 
 use crate::config::config_of;
 use crate::convert::{detached, to_py_err, whole_arg};
-use crate::sweeps::progress_hook;
+use crate::sweeps::{progress_arg, progress_hook};
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -49,6 +49,7 @@ pub(crate) fn validate<'py>(
     };
     let (seeds, seed_start) = (whole(seeds, "seeds", 0, 10)?, whole(seed_start, "seed_start", 0, 1)?);
     let jobs = whole(jobs, "jobs", 1, 2)? as usize;
+    let progress = progress_arg(py, progress)?;
     if seeds < 2 {
         return Err(PyValueError::new_err("seeds: expected at least 2 (Welch's t needs a variance)"));
     }
