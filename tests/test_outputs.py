@@ -220,3 +220,11 @@ def test_an_animation_name_that_is_not_a_file_is_refused_before_the_episode(kind
     monkeypatch.setattr(render, "annotate", lambda *a: pytest.fail("an episode was run"))
     code = cli.main(["render", "--frames", "5", "--out", str(out)])
     assert code == 2 and capsys.readouterr().err.strip() == expected
+
+
+def test_an_act_that_cannot_be_called_is_named_before_the_episode(tmp_path):
+    from xsycon_env.render import render_episode
+
+    with pytest.raises(TypeError, match="^act: expected a callable from the observation dict"):
+        render_episode(xs.Config(), "greedy", tmp_path / "e.gif")
+    assert list(tmp_path.iterdir()) == []

@@ -259,6 +259,8 @@ def render_episode(
     for name, v in (("max_frames", max_frames), ("every", every), ("fps", fps)):
         if not isinstance(v, int) or v < 1:
             raise ValueError(f"{name}: expected a whole number >= 1, got {v!r}")
+    if not callable(act):
+        raise TypeError(f"act: expected a callable from the observation dict to the action dict, got {act!r}")
     check_animation_path(out)
     env = parallel_env(config, render_mode="rgb_array")
     obs, _ = env.reset(seed=seed)
