@@ -50,3 +50,10 @@ def test_the_sliders_hold_a_large_worlds_values():
     sliders = session.hello()["sliders"]
     assert sliders["num_carriers"]["max"] == 400 and sliders["num_carriers"]["value"] == 400
     assert sliders["kappa"]["max"] == 4.0 and sliders["hazard"]["max"] == server.SLIDERS["hazard"][1]
+
+
+def test_a_beacon_click_places_and_removes_and_says_which():
+    session = server.Session(xs.Config(), {"greedy": None})
+    assert session.toggle_beacon(2, -3) is True and len(session.world.scenario["beacons"]) == 1
+    assert session.toggle_beacon(2, -3) is False and len(session.world.scenario["beacons"]) == 0
+    assert session.toggle_beacon(2, -3, strength=0.0) is False  # a strength of 0 places none

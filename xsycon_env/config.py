@@ -65,8 +65,7 @@ def refuse_missing_shipped_config(path: str | os.PathLike[str]) -> None:
     except FileNotFoundError:
         return
     raise FileNotFoundError(
-        f"{path}: no such file here; expected a path, or the config shipped with xsycon, "
-        f"xs.config_path({name!r})"
+        f"{path}: no such file here; expected a path, or the config shipped with xsycon, xs.config_path({name!r})"
     )
 
 

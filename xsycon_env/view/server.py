@@ -178,9 +178,12 @@ class Session:
 
     def toggle_beacon(self, pxcor: int, pycor: int, strength: float = 3.0) -> bool:
         """Place a beacon at the patch, or remove the one there; returns whether one is there now."""
-        here = any(b[0] == pxcor and b[1] == pycor for b in self.world.scenario["beacons"])
-        self.world.set_beacon(int(pxcor), int(pycor), 0.0 if here else float(strength))
-        return not here
+
+        def there() -> bool:
+            return any(b[0] == pxcor and b[1] == pycor for b in self.world.scenario["beacons"])
+
+        self.world.set_beacon(int(pxcor), int(pycor), 0.0 if there() else float(strength))
+        return there()  # (a strength of 0 places none)
 
     # ---- frames ---------------------------------------------------------------------
 
