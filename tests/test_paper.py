@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -147,6 +148,27 @@ def test_the_made_by_line_sits_below_a_legend_under_the_axes():
     line, box = fig.texts[-1].get_window_extent(renderer), legend.get_window_extent(renderer)
     plt.close(fig)
     assert line.y1 <= box.y0
+
+
+@pytest.mark.parametrize("scenario", [None, "battery.toml"])
+def test_a_snapshots_legend_sits_below_its_x_label(scenario, tmp_path, monkeypatch):
+    """At a fixed -0.1 of the axes the legend covered the x label when the battery's
+    charge bar made the axes smaller."""
+    from xsycon_env import snapshot as snapshot_module
+
+    seen = {}
+
+    def measure(fig, path, **kwargs):
+        renderer = fig.canvas.get_renderer()
+        ax = fig.axes[0]
+        seen["label"] = ax.xaxis.label.get_window_extent(renderer)
+        seen["legend"] = ax.get_legend().get_window_extent(renderer)
+        return Path(path)
+
+    monkeypatch.setattr(snapshot_module, "save_figure", measure)
+    cfg = xs.load_config(xs.config_path(f"scenarios/{scenario}")) if scenario else xs.load_config()
+    snapshot(cfg, 5, tmp_path / "w.png")
+    assert seen["legend"].y1 <= seen["label"].y0, seen
 
 
 def test_a_snapshot_from_the_cli_names_its_command(tmp_path, monkeypatch, capsys):

@@ -152,7 +152,11 @@ def snapshot(
         ax.plot([], [], marker=r"$\rightarrow$", ls="", color="deepskyblue", label=f"wind {speed:.2f} cells/tick")
     heading = title or "World"
     ax.set(xlabel="pxcor (patches)", ylabel="pycor (patches)", title=f"{heading} at tick {sim.ticks} (seed {seed})")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=7, framealpha=0.8)
+    # The legend just under the x label, wherever the colour bars put the axes (at a
+    # fixed -0.1 of the axes it covered the label when the charge bar made them smaller).
+    renderer = fig.canvas.get_renderer()
+    label_bottom = ax.xaxis.get_tightbbox(renderer).transformed(ax.transAxes.inverted()).y0
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, label_bottom - 0.01), ncol=3, fontsize=7, framealpha=0.8)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     save_figure(fig, out, dpi=120, bbox_inches="tight", **_made_by(fig, made_by))
