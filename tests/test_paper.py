@@ -35,6 +35,37 @@ def _csv(path):
         return list(csv.DictReader(f))
 
 
+def test_a_figure_of_a_slice_the_sweep_lacks_says_so(small_sweep, tmp_path, monkeypatch):
+    """Figures of kappa 1.2 from a sweep without it were empty axes (the calibration
+    table, half the published grid, has no kappa 1.2), which read as a result."""
+    from xsycon_env import figures
+
+    rows = [r for r in _csv(small_sweep) if float(r["kappa"]) == 0.5]
+    partial = tmp_path / "kappa05.csv"
+    with open(partial, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    notes = {}
+    real = figures._save
+
+    def save(fig, path, *args, **kwargs):
+        texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+        notes[path.name] = texts.count("no runs of this sweep at this slice")
+        return real(fig, path, *args, **kwargs)
+
+    monkeypatch.setattr(figures, "_save", save)
+    make_figures(partial, tmp_path / "figs")
+    assert notes == {
+        "miss_rate_vs_kappa.png": 0,  # its slice has a kappa 0.5 point
+        "miss_rate_heatmap_kappa1.2.png": 1,
+        "throughput_vs_arrival_kappa1.2.png": 1,
+        "energy_vs_miss_hexbin.png": 0,
+        "phase_stability_kappa1.2.png": 2,  # one panel per hazard of the sweep
+        "coverage_entropy_hist.png": 0,
+    }, notes
+
+
 def test_figures_are_valid_pngs_with_the_right_data(small_sweep, tmp_path):
     paths = make_figures(small_sweep, tmp_path)
     assert len(paths) == 6

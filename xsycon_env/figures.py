@@ -203,8 +203,7 @@ def miss_vs_kappa(ours, ref, out: Path, made_by: str = "") -> Path:
     if data:
         ax.legend(title="mean, 95% CI over seeds")
     else:
-        # A sweep of other settings: say so on the figure, rather than draw empty axes.
-        ax.text(0.5, 0.5, "no runs of this sweep at this slice", transform=ax.transAxes, ha="center")
+        _say_no_runs(ax)
     ax.grid(alpha=0.3)
     return _save(
         fig,
@@ -213,6 +212,11 @@ def miss_vs_kappa(ours, ref, out: Path, made_by: str = "") -> Path:
         ["source", "kappa", "runs", "miss_rate_mean", "ci95"],
         made_by=made_by,
     )
+
+
+def _say_no_runs(ax: Any) -> None:
+    """A sweep of other settings: say so on the axes, rather than leave them empty."""
+    ax.text(0.5, 0.5, "no runs of this sweep at this slice", transform=ax.transAxes, ha="center", va="center")
 
 
 def _grid(runs, value_fn, cs, ps, **where) -> np.ndarray:
@@ -254,6 +258,8 @@ def miss_heatmap(ours, ref, out: Path, kappa: float = 1.2, hazard: float = 0.15,
                     )
                     data.append([label, cs[i], ps[j], z[i, j]])
         ax.set(xlabel="p_new_de (demand arrivals per tick)", ylabel="C (carriers)", title=label)
+        if not np.isfinite(z).any():
+            _say_no_runs(ax)
         fig.colorbar(im, ax=ax, label="mean miss rate")
     fig.suptitle(f"Mean miss rate over (C, p_new_de), hazard {hazard}, kappa {kappa}")
     fig.tight_layout()
@@ -291,6 +297,8 @@ def throughput_vs_arrival(ours, ref, out: Path, kappa: float = 1.2, hazard: floa
                 )
     ps = np.array(values_of(ours, "p_new_de"))
     ax.plot(ps, ps, ":", color="grey", label="arrival rate (all served)")
+    if not data:
+        _say_no_runs(ax)
     ax.set(
         xlabel="p_new_de (demand arrivals per tick)",
         ylabel="service throughput (served per tick)",
@@ -372,6 +380,8 @@ def phase_stability(ours, ref, out: Path, kappa: float = 1.2, made_by: str = "")
                 for b in range(len(ps)):
                     if np.isfinite(z[a, b]):
                         data.append([label, h, cs[a], ps[b], z[a, b]])
+            if not np.isfinite(z).any():
+                _say_no_runs(ax)
     fig.colorbar(im, ax=axes, label=f"share of seeds with miss rate < {PHASE_THRESHOLD}")
     fig.suptitle(f"Phase stability, kappa {kappa}")
     return _save(
