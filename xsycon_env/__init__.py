@@ -118,11 +118,9 @@ def load_config(path: str | os.PathLike[str] | None = None, **overrides: Any) ->
     """
     if path is not None and not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"load_config: path: expected the path of a TOML file (str or PathLike), got {path!r}")
-    if path is not None:
-        from xsycon_env.config import refuse_missing_shipped_config
+    from xsycon_env.config import resolve_config
 
-        refuse_missing_shipped_config(path)
-    return Config.load(Path(path) if path is not None else None, overrides or None)
+    return resolve_config(path, overrides)
 
 
 def run_sweep(

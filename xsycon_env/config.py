@@ -51,22 +51,20 @@ def resolve_config(config: _core.Config | str | os.PathLike[str] | None, overrid
 
 def refuse_missing_shipped_config(path: str | os.PathLike[str]) -> None:
     """Raise ``FileNotFoundError`` pointing at :func:`xsycon_env.config_path` if ``path`` is
-    ``configs/NAME``, missing here, and NAME is a config shipped with the package: the
-    command line finds it there (``find_config``), Python names it instead of guessing
-    (the core would say only "No such file or directory")."""
-    p = Path(path)
-    if len(p.parts) < 2 or p.parts[0] != "configs" or p.exists():
-        return
-    from xsycon_env import config_path
+    missing here and the command line would read a shipped config for it instead
+    (``find_config``: ``configs/NAME``); Python names it instead of guessing (the core
+    would say only "No such file or directory")."""
+    from xsycon_env import find_config
 
-    name = Path(*p.parts[1:]).as_posix()
     try:
-        config_path(name)
+        found = find_config(path)
     except FileNotFoundError:
-        return
-    raise FileNotFoundError(
-        f"{path}: no such file here; expected a path, or the config shipped with xsycon, xs.config_path({name!r})"
-    )
+        return  # no such file anywhere: the core's own error
+    if found != Path(path):
+        name = Path(*Path(path).parts[1:]).as_posix()
+        raise FileNotFoundError(
+            f"{path}: no such file here; expected a path, or the config shipped with xsycon, xs.config_path({name!r})"
+        )
 
 
 #: The scenario tables (docs/scenarios.md), each off unless present in a config.

@@ -106,16 +106,13 @@ pub(crate) fn whole_arg(obj: &Bound<'_, PyAny>, name: &str, min: u64, max: u64) 
     Ok(v)
 }
 
-pub(crate) fn seed_arg(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
-    whole_arg(obj, "seed", 0, u64::MAX)
+/// [`whole_arg`] for an optional argument: None (not given, or Python's None) is None.
+pub(crate) fn optional_whole(obj: Option<&Bound<'_, PyAny>>, name: &str, min: u64, max: u64) -> PyResult<Option<u64>> {
+    obj.filter(|o| !o.is_none()).map(|o| whole_arg(o, name, min, max)).transpose()
 }
 
 pub(crate) fn optional_seed(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<u64>> {
-    match obj {
-        None => Ok(None),
-        Some(o) if o.is_none() => Ok(None),
-        Some(o) => seed_arg(o).map(Some),
-    }
+    optional_whole(obj, "seed", 0, u64::MAX)
 }
 
 pub(crate) fn type_name(obj: &Bound<'_, PyAny>) -> String {

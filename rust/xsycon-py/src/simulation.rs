@@ -1,7 +1,7 @@
 //! `Simulation`: one seeded run with the built-in greedy controller.
 
 use crate::config::{config_of, PyConfig};
-use crate::convert::{detached, optional_seed, to_py_err, whole_arg};
+use crate::convert::{detached, optional_seed, optional_whole, to_py_err};
 use crate::views::{self, advance, field, readonly, summary_of};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -45,7 +45,7 @@ impl PySimulation {
     /// done so far stay done).
     #[pyo3(signature = (n=None))]
     fn step(&mut self, py: Python<'_>, n: Option<&Bound<'_, PyAny>>) -> PyResult<bool> {
-        let n = n.map(|n| whole_arg(n, "n", 0, u64::MAX)).transpose()?.unwrap_or(1);
+        let n = optional_whole(n, "n", 0, u64::MAX)?.unwrap_or(1);
         advance(py, &mut self.sim, n)?;
         Ok(self.sim.ended().is_some())
     }

@@ -2,7 +2,7 @@
 //! the columns of a sweep file.
 
 use crate::config::overrides_from;
-use crate::convert::{detached, to_py_err, whole_arg};
+use crate::convert::{detached, optional_whole, to_py_err};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -53,7 +53,7 @@ fn load_spec(
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<sweep::SweepSpec> {
     // Named in its error (a bare OverflowError said only "can't convert negative int").
-    let seeds = seeds.filter(|s| !s.is_none()).map(|s| whole_arg(s, "seeds", 1, u64::MAX)).transpose()?;
+    let seeds = optional_whole(seeds, "seeds", 1, u64::MAX)?;
     let mut spec = sweep::SweepSpec::load(path).map_err(to_py_err)?;
     if let Some(n) = seeds {
         spec = spec.with_seed_count(n).map_err(to_py_err)?;
@@ -81,7 +81,7 @@ pub(crate) fn run_sweep<'py>(
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     // Two by default; more threads than runs (or than `MAX_THREADS`) are never started.
-    let jobs = jobs.map(|j| whole_arg(j, "jobs", 1, u64::MAX)).transpose()?.unwrap_or(2) as usize;
+    let jobs = optional_whole(jobs, "jobs", 1, u64::MAX)?.unwrap_or(2) as usize;
     let progress = progress_arg(py, progress)?;
     let spec = load_spec(&path, seeds, overrides)?;
     let opts = sweep::SweepOptions { out, jobs, resume, force };

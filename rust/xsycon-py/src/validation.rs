@@ -2,7 +2,7 @@
 //! with them setting by setting.
 
 use crate::config::config_of;
-use crate::convert::{detached, to_py_err, whole_arg};
+use crate::convert::{detached, optional_whole, to_py_err};
 use crate::sweeps::{progress_arg, progress_hook};
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
@@ -44,11 +44,9 @@ pub(crate) fn validate<'py>(
     let cfg = config_of(config)?;
     // Named in their errors (a negative one was a bare OverflowError); 10 seeds from 1 on
     // two threads by default.
-    let whole = |v: Option<&Bound<'py, PyAny>>, name: &str, min: u64, default: u64| {
-        v.filter(|v| !v.is_none()).map(|v| whole_arg(v, name, min, u64::MAX)).transpose().map(|v| v.unwrap_or(default))
-    };
-    let (seeds, seed_start) = (whole(seeds, "seeds", 0, 10)?, whole(seed_start, "seed_start", 0, 1)?);
-    let jobs = whole(jobs, "jobs", 1, 2)? as usize;
+    let seeds = optional_whole(seeds, "seeds", 0, u64::MAX)?.unwrap_or(10);
+    let seed_start = optional_whole(seed_start, "seed_start", 0, u64::MAX)?.unwrap_or(1);
+    let jobs = optional_whole(jobs, "jobs", 1, u64::MAX)?.unwrap_or(2) as usize;
     let progress = progress_arg(py, progress)?;
     if seeds < 2 {
         return Err(PyValueError::new_err("seeds: expected at least 2 (Welch's t needs a variance)"));

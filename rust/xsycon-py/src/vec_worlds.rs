@@ -1,7 +1,7 @@
 //! `VecWorlds`: N worlds x C carriers stepped as one flat batch of agents, in parallel.
 
 use crate::config::config_of;
-use crate::convert::{actions_of, buffer_mut, detached, optional_seed, slice_mut, to_py_err, whole_arg};
+use crate::convert::{actions_of, buffer_mut, detached, optional_seed, optional_whole, slice_mut, to_py_err};
 use crate::views::{summary_dict, summary_of};
 use crate::world::PyWorld;
 use pyo3::exceptions::PyValueError;
@@ -27,9 +27,9 @@ impl PyVecWorlds {
         threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let cfg = config_of(config)?;
-        let num_worlds = num_worlds.map(|n| whole_arg(n, "num_worlds", 1, u32::MAX as u64)).transpose()?.unwrap_or(1);
+        let num_worlds = optional_whole(num_worlds, "num_worlds", 1, u32::MAX as u64)?.unwrap_or(1);
         let seed = optional_seed(seed)?.unwrap_or(0);
-        let threads = threads.map(|n| whole_arg(n, "threads", 0, 4096)).transpose()?.unwrap_or(0);
+        let threads = optional_whole(threads, "threads", 0, 4096)?.unwrap_or(0);
         let (num_worlds, threads) = (num_worlds as usize, threads as usize);
         detached(py, || env::VecWorlds::new(cfg, num_worlds, seed, threads))
             .map(|worlds| PyVecWorlds { worlds })
