@@ -287,6 +287,10 @@ class XSyconParallelEnv(SwarmEnvBase, ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Begin an episode: ``seed``'s world, or without one the next seed of the chain
+        (a fresh random seed the first time). ``options`` are accepted and ignored, as
+        PettingZoo's API test expects (it passes some): a world's parameters are its
+        config's, given at construction."""
         self._reset_world(seed)
         self.agents = self.possible_agents[:]
         obs = self._obs.copy()
