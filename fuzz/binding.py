@@ -45,6 +45,7 @@ KEYS = [
 SUB = [
     "rows",
     "bounded",
+    "repeat",
     "placed",
     "speed",
     "x",

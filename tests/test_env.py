@@ -118,8 +118,11 @@ def test_observation_is_the_von_neumann_sample():
 @pytest.mark.parametrize("path", env_config_files(), ids=lambda p: str(p.relative_to(CONFIGS)))
 def test_every_config_passes_the_api_and_stays_in_its_spaces(path):
     env = xs.parallel_env(path, **SHORT)
-    parallel_api_test(env, num_cycles=30)
-    for obs, *_ in rollout(env, seed=2, policy_seed=3, steps=60):
+    # A swarm of thousands (configs/scale) takes the same API in fewer cycles: PettingZoo's
+    # test checks each agent's dicts in Python, some 2 s a cycle at 25,600 carriers.
+    big = len(env.possible_agents) > 1000
+    parallel_api_test(env, num_cycles=3 if big else 30)
+    for obs, *_ in rollout(env, seed=2, policy_seed=3, steps=6 if big else 60):
         for a, o in obs.items():
             assert env.observation_space(a).contains(o), (a, o)
     assert env.state_space.contains(env.state())

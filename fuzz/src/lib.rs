@@ -39,7 +39,7 @@ pub fn keys() -> &'static [String] {
             flatten(name, &text.unwrap().parse().unwrap(), &mut out);
         }
         // Keys a default leaves out of its TOML.
-        out.extend(["observation.battery", "map.file", "beacons.file"].map(String::from));
+        out.extend(["observation.battery", "map.file", "map.repeat", "beacons.file"].map(String::from));
         out
     })
 }
@@ -165,7 +165,8 @@ fn key_value(u: &mut Unstructured, key: &str) -> Result<Value> {
         | "observation.demands_nearby"
         | "observation.battery"
         | "reward.team"
-        | "map.bounded" => Value::Boolean(u.arbitrary()?),
+        | "map.bounded"
+        | "map.repeat" => Value::Boolean(u.arbitrary()?),
         "map.rows" => map_rows(u)?,
         "beacons.placed" => tables(u, &["x", "y", "strength", "start", "end"])?,
         "hotspots.bumps" => tables(u, &["x", "y", "sigma", "weight", "vx", "vy"])?,

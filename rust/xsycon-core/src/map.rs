@@ -38,36 +38,43 @@ impl Map {
         let mut walls = vec![false; w * h];
         let mut stations = Vec::new();
         if !m.rows.is_empty() {
-            let cols = m.rows[0].chars().count();
-            if m.rows.len() != h || cols != w {
+            let (grid_w, grid_h) = (m.rows[0].chars().count(), m.rows.len());
+            if !m.repeat && (grid_h != h || grid_w != w) {
                 return Err(Error::config(format!(
-                    "{name} is {cols} x {} cells but the world is world_width x world_height = {w} x {h}; set them to the map's size",
-                    m.rows.len()
+                    "{name} is {grid_w} x {grid_h} cells but the world is world_width x world_height = {w} x {h}; \
+                     set them to the map's size, or set map.repeat = true to repeat the map over the world"
                 )));
             }
+            let mut grid = Vec::with_capacity(grid_h);
             for (r, row) in m.rows.iter().enumerate() {
-                if row.chars().count() != w {
+                let cells: Vec<char> = row.chars().collect();
+                if cells.len() != grid_w {
                     return Err(Error::config(format!(
-                        "{name} row {}: {} cells, expected {w} like the first row",
+                        "{name} row {}: {} cells, expected {grid_w} like the first row",
                         r + 1,
-                        row.chars().count()
+                        cells.len()
                     )));
                 }
+                if let Some((c, ch)) = cells.iter().enumerate().find(|(_, ch)| !matches!(ch, '#' | '.' | 'S')) {
+                    return Err(Error::config(format!(
+                        "{name} row {} column {}: `{ch}`: expected `#` (wall), `.` (free) or `S` (station)",
+                        r + 1,
+                        c + 1
+                    )));
+                }
+                grid.push(cells);
+            }
+            // World row r (from the north edge) and column c take the grid's cell
+            // (r mod rows, c mod columns): without `repeat` the sizes are equal.
+            for r in 0..h {
                 // Row 0 of the text is the top of the world: the largest pycor.
                 let pycor = torus.max_pycor() - r as i32;
-                for (c, ch) in row.chars().enumerate() {
+                for c in 0..w {
                     let p = torus.index(torus.min_pxcor + c as i32, pycor);
-                    match ch {
+                    match grid[r % grid_h][c % grid_w] {
                         '#' => walls[p] = true,
-                        '.' => {}
                         'S' => stations.push(p as u32),
-                        _ => {
-                            return Err(Error::config(format!(
-                                "{name} row {} column {}: `{ch}`: expected `#` (wall), `.` (free) or `S` (station)",
-                                r + 1,
-                                c + 1
-                            )))
-                        }
+                        _ => {}
                     }
                 }
             }
@@ -142,4 +149,60 @@ pub fn patch_at(torus: &Torus, x: i32, y: i32, what: &str) -> Result<usize> {
         )));
     }
     Ok(torus.index(x, y))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The map of a config of `toml` on a small world's scalars (few demands, short radii).
+    fn map_of(toml: &str) -> Result<Map> {
+        let small = "num_carriers = 1\nhazard = 0.0\nservice_radius = 1.0\nseparation_radius = 0.5\nmax_active_des = 2\ninitial_des = 0\n";
+        let cfg = Config::from_table(format!("{small}{toml}").parse().unwrap())?;
+        let torus = Torus::new(cfg.world_width as usize, cfg.world_height as usize);
+        Ok(Map::of(&cfg, &torus)?.expect("a [map] table"))
+    }
+
+    /// The cell of the grid `rows` (top row north) at world column c, row r from the north.
+    fn cell(torus: &Torus, c: usize, r: usize) -> usize {
+        torus.index(torus.min_pxcor + c as i32, torus.max_pycor() - r as i32)
+    }
+
+    /// A repeated grid puts its cell (r mod rows, c mod columns) at every world cell,
+    /// cut at the east and south edges, stations included, in the text's order.
+    #[test]
+    fn a_repeated_grid_tiles_the_world_from_its_north_west_corner() {
+        let grid = ["#.S", "..#"];
+        let m = map_of("world_width = 8\nworld_height = 5\n[map]\nrepeat = true\nrows = [\"#.S\", \"..#\"]").unwrap();
+        let torus = Torus::new(8, 5);
+        let mut stations = Vec::new();
+        for r in 0..5 {
+            for c in 0..8 {
+                let ch = grid[r % 2].as_bytes()[c % 3];
+                assert_eq!(m.walls[cell(&torus, c, r)], ch == b'#', "column {c} row {r}");
+                if ch == b'S' {
+                    stations.push(cell(&torus, c, r) as u32);
+                }
+            }
+        }
+        assert_eq!(m.stations, stations);
+        assert_eq!(m.stations.len(), 3 * 2, "columns 2 and 5 (not 8: cut) of rows 0, 2 and 4");
+    }
+
+    /// Repeating a grid of the world's own size changes nothing; without `repeat` a grid
+    /// of another size is refused, naming the option.
+    #[test]
+    fn repeat_is_the_plain_map_at_the_maps_size_and_named_when_sizes_differ() {
+        let rows = "rows = [\"#..\", \".S.\", \"..#\"]";
+        let base = "world_width = 3\nworld_height = 3\n";
+        let plain = map_of(&format!("{base}[map]\n{rows}")).unwrap();
+        let repeated = map_of(&format!("{base}[map]\nrepeat = true\n{rows}")).unwrap();
+        assert_eq!((plain.walls, plain.stations, plain.open), (repeated.walls, repeated.stations, repeated.open));
+        let e = map_of(&format!("world_width = 6\nworld_height = 3\n[map]\n{rows}")).unwrap_err();
+        let e = e.to_string();
+        assert!(e.contains("is 3 x 3 cells but the world is") && e.contains("map.repeat = true"), "{e}");
+        // A bad cell is still named by its row and column in the grid.
+        let e = map_of("world_width = 9\nworld_height = 9\n[map]\nrepeat = true\nrows = [\"..\", \".x\"]").unwrap_err();
+        assert!(e.to_string().contains("row 2 column 2: `x`"), "{e}");
+    }
 }

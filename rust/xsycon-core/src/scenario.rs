@@ -73,6 +73,11 @@ pub struct MapConfig {
     pub rows: Vec<String>,
     /// Walls on the world's border: a world with edges instead of a torus.
     pub bounded: bool,
+    /// Repeat the grid over a world of any size, from its north-west corner (cut at the
+    /// east and south edges where the world is not a multiple of it), instead of
+    /// requiring the world to be the grid's size: a large world on a small map.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub repeat: bool,
 }
 
 /// One human-placed beacon: a virtual source of phi_de at a patch during a window.
