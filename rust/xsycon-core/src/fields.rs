@@ -182,7 +182,7 @@ impl Fields {
         if use_look_ahead && computed_ahead.hz {
             std::mem::swap(&mut self.hz, &mut self.ahead.hz);
             if computed_ahead.de {
-                self.ahead.add_sources(&mut self.de, torus.width, cfg, source_patches, write_sources);
+                self.ahead.add_sources(&mut self.de, torus, map, cfg, source_patches, write_sources);
                 std::mem::swap(&mut self.de, &mut self.ahead.de);
                 if computed_ahead.utility {
                     self.ahead.utility_with_sources(&self.de, &self.hz, cfg.kappa);
@@ -251,6 +251,7 @@ impl Fields {
             ahead: &mut self.ahead,
             scratch_de: &mut self.scratch,
             scratch_hz: &mut self.scratch_hz,
+            prev_de: &mut self.prev,
             prev_hz: &mut self.prev_hz,
             de_sums: &mut self.de_sums,
         };
@@ -323,9 +324,22 @@ impl<'a> Medium<'a> {
             return;
         }
         prev.clear();
-        prev.extend_from_slice(v);
-        diffuse(v, self.torus.width, d, kind, scratch);
-        transport::fix_and_advect(v, prev, self.torus, d, kind, self.map, self.wind);
+        match (self.map, self.wind) {
+            // Walls without wind: the corrections read the field before the diffusion only
+            // at the patches next to a wall, so only theirs is kept (not a copy of the
+            // whole field: a large world on a map spent 9% of its time copying).
+            (Some(map), None) => {
+                prev.extend(map.wall_adjacent.iter().map(|&(p, ..)| v[p as usize]));
+                diffuse(v, self.torus.width, d, kind, scratch);
+                transport::keep_wall_shares(v, prev.iter().copied(), d, kind, map);
+                transport::zero_walls(v, map);
+            }
+            _ => {
+                prev.extend_from_slice(v);
+                diffuse(v, self.torus.width, d, kind, scratch);
+                transport::fix_and_advect(v, prev, self.torus, d, kind, self.map, self.wind);
+            }
+        }
     }
 }
 

@@ -9,13 +9,13 @@
 //!
 //! * this tick's sums of phi_de for the statistics (SPEC 9);
 //! * the next tick's phi_hz, in full;
-//! * the next tick's phi_de without its sources, decayed and diffused (plain transport
-//!   only: with walls or wind phi_de is updated as before, in the next tick);
+//! * the next tick's phi_de without its sources, decayed and transported (diffusion, and
+//!   at walls their no-flux rule; with wind phi_de is updated as before, in the next tick);
 //! * from those two, the next tick's phi_de - kappa phi_hz, the part of the greedy
 //!   utility the turns read (without `[sensing]`).
 //!
 //! The next tick's update swaps those in; for phi_de it decays the patches within two of a
-//! source in the old field, writes the sources there, and recomputes the diffusion (and
+//! source in the old field, writes the sources there, and recomputes the transport (and
 //! the utility) on the patches within one of a source. Each value comes from the same
 //! expressions as the whole-field kernels (fields.rs) and the turn on the same inputs, so
 //! both fields are bit for bit those of the plain update, and the utility that of the
@@ -23,9 +23,10 @@
 //! it). A hazard event writes phi_hz after the update; the utility is then not used that
 //! tick (`Fields::hz_changed`).
 
+use super::transport;
 use super::{
     decay_demand_diffuse_into, decay_demand_into, decay_demand_one, decay_hazard_diffuse_into, decay_hazard_into,
-    diffuse, moore8_combine, moore8_weights, row3, sum_and_sumsq, utility_into, vonneumann4_combine, vonneumann4_sum,
+    moore8_combine, moore8_weights, row3, sum_and_sumsq, utility_into, vonneumann4_combine, vonneumann4_sum,
     vonneumann4_weights, DiffusionScratch, Medium,
 };
 use crate::config::{Config, Diffusion};
@@ -72,11 +73,13 @@ impl Ahead {
     pub(super) fn add_sources(
         &mut self,
         before: &mut [f64],
-        width: usize,
+        torus: &Torus,
+        map: Option<&Map>,
         cfg: &Config,
         source_patches: &[u32],
         write_sources: impl FnOnce(&mut [f64]),
     ) {
+        let width = torus.width;
         let (w, h) = (width, before.len() / width);
         around(source_patches, w, h, &mut self.near);
         around(&self.near, w, h, &mut self.far);
@@ -86,7 +89,24 @@ impl Ahead {
         }
         write_sources(before);
         for &q in &self.near {
-            self.de[q as usize] = diffused_at(before, q as usize, w, h, cfg.diff_de, cfg.diffusion);
+            let q = q as usize;
+            let diffused = diffused_at(before, q, w, h, cfg.diff_de, cfg.diffusion);
+            self.de[q] = match map {
+                // The whole-field transport's wall rule at one patch (fields/transport.rs):
+                // a wall holds nothing; a patch keeps the shares bound for its walls (a
+                // wall's `before` is 0, so the diffusion took nothing from it).
+                Some(m) if m.walls[q] => 0.0,
+                Some(m) => {
+                    let walls = |ps: &[u32]| ps.iter().filter(|&&p| m.walls[p as usize]).count() as u8;
+                    let (moore, vn) = (walls(&torus.block9[q]), walls(&torus.neighbours4[q]));
+                    if moore > 0 {
+                        diffused + transport::kept_share(cfg.diff_de, cfg.diffusion, moore, vn) * before[q]
+                    } else {
+                        diffused
+                    }
+                }
+                None => diffused,
+            };
         }
     }
 
@@ -151,6 +171,7 @@ pub(crate) struct LookAhead<'a> {
     pub(super) ahead: &'a mut Ahead,
     pub(super) scratch_de: &'a mut DiffusionScratch,
     pub(super) scratch_hz: &'a mut DiffusionScratch,
+    pub(super) prev_de: &'a mut Vec<f64>,
     pub(super) prev_hz: &'a mut Vec<f64>,
     pub(super) de_sums: &'a mut (f64, f64),
 }
@@ -167,7 +188,12 @@ impl LookAhead<'_> {
         let (a, n) = (self.ahead, self.de.len());
         let plain = medium.is_plain();
         let (de_now, hz_now, sources) = (self.de, self.hz, self.hazard_sources);
-        let (scratch_de, scratch_hz, prev_hz, de_sums) = (self.scratch_de, self.scratch_hz, self.prev_hz, self.de_sums);
+        let (scratch_de, scratch_hz, de_sums) = (self.scratch_de, self.scratch_hz, self.de_sums);
+        let (prev_de, prev_hz) = (self.prev_de, self.prev_hz);
+        // phi_de is computed ahead unless the wind blows (its transport then changes from
+        // tick to tick with the wind's velocity, which is computed for the next tick too,
+        // but not built: the sources' patch-up would need the advection at one patch).
+        let de_ahead = medium.wind.is_none();
         let (next_hz, next_de) = (&mut a.hz, &mut a.de);
         // Plain moore8 transport on a field of three rows or more: decay and diffusion in
         // one sweep (fields/banded.rs), the same values as the two kernels one after the other.
@@ -185,18 +211,18 @@ impl LookAhead<'_> {
                 }
             },
             || {
-                if plain {
+                if de_ahead {
                     crate::pages::buffer_of_len(next_de, n);
                     if banded {
                         decay_demand_diffuse_into(de_now, next_de, cfg, w, scratch_de);
                     } else {
                         decay_demand_into(de_now, next_de, 1.0 - cfg.decay_de, cfg.leak_de);
-                        diffuse(next_de, w, cfg.diff_de, cfg.diffusion, scratch_de);
+                        medium.transport(next_de, cfg.diff_de, scratch_de, prev_de);
                     }
                 }
             },
         );
-        a.has_de = plain;
+        a.has_de = de_ahead;
         a.has_utility = a.has_de && crate::scale::look_ahead_makes_utility(cfg);
         if a.has_utility {
             crate::pages::buffer_of_len(&mut a.utility, n);

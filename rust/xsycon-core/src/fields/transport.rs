@@ -27,14 +27,7 @@ pub(super) fn fix_and_advect(
     wind: Option<(f64, f64)>,
 ) {
     if let Some(m) = map {
-        // The shares a wall-adjacent patch would have given to its wall neighbours stay.
-        for &(p, moore, vn) in &m.wall_adjacent {
-            let (walls, k) = match kind {
-                Diffusion::Moore8 => (moore, 8.0),
-                Diffusion::Vonneumann4 => (vn, 4.0),
-            };
-            v[p as usize] += d * walls as f64 / k * prev[p as usize];
-        }
+        keep_wall_shares(v, m.wall_adjacent.iter().map(|&(p, ..)| prev[p as usize]), d, kind, m);
     }
     if let Some((ux, uy)) = wind {
         let (ax, ay) = (ux.abs(), uy.abs());
@@ -59,8 +52,39 @@ pub(super) fn fix_and_advect(
         }
     }
     if let Some(m) = map {
-        for &p in &m.wall_cells {
-            v[p as usize] = 0.0;
-        }
+        zero_walls(v, m);
+    }
+}
+
+/// The shares a wall-adjacent patch would have given to its wall neighbours stay: `before`
+/// gives each wall-adjacent patch's value before the diffusion, in the order of
+/// `Map::wall_adjacent`.
+pub(super) fn keep_wall_shares(v: &mut [f64], before: impl Iterator<Item = f64>, d: f64, kind: Diffusion, m: &Map) {
+    // The share for each count of wall neighbours, computed once (a division a patch saved).
+    let share: [f64; 9] = std::array::from_fn(|walls| kept_share(d, kind, walls as u8, walls as u8));
+    for (&(p, moore, vn), before) in m.wall_adjacent.iter().zip(before) {
+        let walls = match kind {
+            Diffusion::Moore8 => moore,
+            Diffusion::Vonneumann4 => vn,
+        };
+        v[p as usize] += share[walls as usize] * before;
+    }
+}
+
+/// The share of its value a patch with `moore` walls among its 8 neighbours and `vn` among
+/// its 4 keeps instead of giving it to them (d walls / k for the stencil's k): the one
+/// expression of the rule, for the whole field and for one patch (fields/ahead.rs).
+#[inline]
+pub(super) fn kept_share(d: f64, kind: Diffusion, moore: u8, vn: u8) -> f64 {
+    match kind {
+        Diffusion::Moore8 => d * moore as f64 / 8.0,
+        Diffusion::Vonneumann4 => d * vn as f64 / 4.0,
+    }
+}
+
+/// Walls hold no field.
+pub(super) fn zero_walls(v: &mut [f64], m: &Map) {
+    for &p in &m.wall_cells {
+        v[p as usize] = 0.0;
     }
 }

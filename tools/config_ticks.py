@@ -1,0 +1,55 @@
+"""Ticks per second of one run of a config with the built-in controller, after a warm-up:
+to time a large world (a map, wind, a scenario) through the installed build, and to
+compare two builds run one after the other (docs/benchmarks.md, "Every face").
+
+    python tools/config_ticks.py configs/scale/city_1032.toml [--ticks 200] [--warmup 20]
+    python tools/config_ticks.py configs/scale/city_1032.toml --tile   # map.rows tiled here
+
+Prints "N ticks/s". `--tile` writes the repeated grid into map.rows itself instead of
+asking for map.repeat: the same world, for a build from before map.repeat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import tomllib
+
+import xsycon_env as xs
+
+
+def tiled(path: Path) -> xs.Config:
+    """The config file at `path` (a `[map]` with `file` and `repeat`, no `base`) with its
+    grid repeated over the world into map.rows here, as map.repeat does: the same world
+    for a build from before map.repeat, which refuses the key."""
+    table = tomllib.loads(path.read_text())
+    m = table["map"]
+    lines = (path.parent / m.pop("file")).read_text().splitlines()
+    grid = [line.rstrip() for line in lines if line.strip() and not line.startswith(";")]
+    assert m.pop("repeat"), "a map with repeat = true"
+    w, h = table["world_width"], table["world_height"]
+    rows = [(row * (w // len(row) + 1))[:w] for row in grid]
+    m["rows"] = [rows[r % len(rows)] for r in range(h)]
+    return xs.Config(**table)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("config")
+    p.add_argument("--ticks", type=int, default=200)
+    p.add_argument("--warmup", type=int, default=20)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--tile", action="store_true", help="repeat the map's grid into map.rows here")
+    args = p.parse_args()
+    cfg = tiled(Path(args.config)) if args.tile else xs.load_config(args.config)
+    sim = xs.Simulation(cfg, args.seed)
+    sim.step(args.warmup)
+    t = time.perf_counter()
+    sim.step(args.ticks)
+    print(f"{args.ticks / (time.perf_counter() - t):.1f} ticks/s")
+
+
+if __name__ == "__main__":
+    main()
