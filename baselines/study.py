@@ -33,11 +33,11 @@ import csv
 import json
 import re
 import time
+import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
 
 from baselines.run_folder import held
 from baselines.saving import write_csv

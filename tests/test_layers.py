@@ -4,9 +4,8 @@ the application (xsycon_env/cli.py and commands.py) joins the library and the ba
 from __future__ import annotations
 
 import ast
-from pathlib import Path
-
 import tomllib
+from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 APPLICATION = {"xsycon_env/cli.py", "xsycon_env/commands.py"}

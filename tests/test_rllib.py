@@ -8,10 +8,10 @@ import csv
 import json
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
-import tomllib
 
 pytestmark = pytest.mark.ray
 pytest.importorskip("ray.rllib")

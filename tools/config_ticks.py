@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
-
 import tomllib
+from pathlib import Path
 
 import xsycon_env as xs
 

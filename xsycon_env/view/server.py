@@ -293,7 +293,7 @@ def create_app(base: _core.Config, policies: dict[str, PolicyFactory], seed: int
                     wait = max(0.0, 1.0 / MAX_FPS - (time.perf_counter() - start))
                     try:
                         text = await asyncio.wait_for(ws.receive_text(), timeout=wait or 1e-4)
-                    except asyncio.TimeoutError:
+                    except TimeoutError:
                         continue
                 else:
                     running = False
