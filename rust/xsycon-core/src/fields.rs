@@ -92,6 +92,11 @@ simd_dispatch!(
     /// see `diffuse_body`.
     diffuse, diffuse_avx512, diffuse_avx2, diffuse_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch)
 );
+simd_dispatch!(
+    /// [`diffuse`] with the no-flux rule at walls applied in its last pass
+    /// (fields/transport.rs, [`Map::wall_class`]); see `diffuse_walled_body`.
+    diffuse_walled, diffuse_walled_avx512, diffuse_walled_avx2, diffuse_walled_body, (v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch, wall_class: &[u8])
+);
 
 simd_dispatch!(
     /// phi_hz's [`decay_hazard_into`] then [`diffuse`] with moore8 (`cfg`'s rates), in one
@@ -323,18 +328,14 @@ impl<'a> Medium<'a> {
             diffuse(v, self.torus.width, d, kind, scratch);
             return;
         }
-        prev.clear();
         match (self.map, self.wind) {
-            // Walls without wind: the corrections read the field before the diffusion only
-            // at the patches next to a wall, so only theirs is kept (not a copy of the
-            // whole field: a large world on a map spent 9% of its time copying).
-            (Some(map), None) => {
-                prev.extend(map.wall_adjacent.iter().map(|&(p, ..)| v[p as usize]));
-                diffuse(v, self.torus.width, d, kind, scratch);
-                transport::keep_wall_shares(v, prev.iter().copied(), d, kind, map);
-                transport::zero_walls(v, map);
-            }
+            // Walls without wind: the rule needs each patch's value before the diffusion
+            // and after, both at hand in the diffusion's last pass, which applies it (a
+            // copy of the field and two passes of the rule were a third of a large world's
+            // time on a map).
+            (Some(map), None) => diffuse_walled(v, self.torus.width, d, kind, scratch, &map.wall_class),
             _ => {
+                prev.clear();
                 prev.extend_from_slice(v);
                 diffuse(v, self.torus.width, d, kind, scratch);
                 transport::fix_and_advect(v, prev, self.torus, d, kind, self.map, self.wind);
@@ -451,6 +452,51 @@ fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &
             let (keep, share) = vonneumann4_weights(d);
             for (c, p) in v.iter_mut().zip(rows.iter()) {
                 *c = vonneumann4_combine(keep, share, *c, *p);
+            }
+        }
+    }
+}
+
+/// [`diffuse_body`] with the wall rule of fields/transport.rs folded into its last pass:
+/// each patch's new value and its value before are at hand there, so the rule takes no
+/// pass of its own over the field ([`transport::walled`], the same values as applying it
+/// after the diffusion). `wall_class` is [`Map::wall_class`].
+#[inline(always)]
+fn diffuse_walled_body(
+    v: &mut [f64],
+    width: usize,
+    d: f64,
+    kind: Diffusion,
+    scratch: &mut DiffusionScratch,
+    wall_class: &[u8],
+) {
+    let (w, n) = (width, v.len());
+    assert_eq!(wall_class.len(), n, "a wall class for every patch");
+    let rows = scratch.rows(n, w);
+    match kind {
+        Diffusion::Moore8 => {
+            moore8_padded_row_sums(v, rows, w);
+            let (keep, share) = moore8_weights(d);
+            let r = padded_rows(rows, w, n);
+            for ((((c, u), m), dn), &k) in v.iter_mut().zip(r.up).zip(r.mid).zip(r.down).zip(wall_class) {
+                let new = moore8_combine(keep, share, *c, *u, *m, *dn);
+                *c = transport::walled(new, *c, k, d, kind);
+            }
+        }
+        Diffusion::Vonneumann4 => {
+            let h = n / w;
+            let rows = &mut rows[..n];
+            row_sums(v, rows, w, false);
+            for y in 0..h {
+                let (up, down) = (((y + h - 1) % h) * w, ((y + 1) % h) * w);
+                for x in 0..w {
+                    rows[y * w + x] = vonneumann4_sum(rows[y * w + x], v[up + x], v[down + x]);
+                }
+            }
+            let (keep, share) = vonneumann4_weights(d);
+            for ((c, p), &k) in v.iter_mut().zip(rows.iter()).zip(wall_class) {
+                let new = vonneumann4_combine(keep, share, *c, *p);
+                *c = transport::walled(new, *c, k, d, kind);
             }
         }
     }

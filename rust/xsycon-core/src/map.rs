@@ -26,6 +26,10 @@ pub struct Map {
     pub wall_adjacent: Vec<(u32, u8, u8)>,
     /// blocked || wall, kept current by [`Map::refresh`].
     pub obstructed: Vec<bool>,
+    /// Per patch, what the field transport's wall rule needs (fields/transport.rs): for an
+    /// open patch its walls among its 8 Moore neighbours (bits 0-3) and its 4 von Neumann
+    /// neighbours (bits 4-7), 0 away from walls; [`Map::WALL_CLASS`] on a wall.
+    pub wall_class: Vec<u8>,
 }
 
 impl Map {
@@ -102,8 +106,15 @@ impl Map {
             })
             .collect();
         let wall_cells = (0..w * h).filter(|&p| walls[p]).map(|p| p as u32).collect();
-        Ok(Some(Map { obstructed: walls.clone(), walls, open, wall_cells, stations, wall_adjacent }))
+        let mut wall_class: Vec<u8> = walls.iter().map(|&wall| if wall { Self::WALL_CLASS } else { 0 }).collect();
+        for &(p, moore, vn) in &wall_adjacent {
+            wall_class[p as usize] = moore | vn << 4;
+        }
+        Ok(Some(Map { obstructed: walls.clone(), walls, open, wall_cells, stations, wall_adjacent, wall_class }))
     }
+
+    /// [`Map::wall_class`] of a wall: no open patch's (at most 8 and 4 wall neighbours).
+    pub const WALL_CLASS: u8 = 0xff;
 
     /// Recompute the movement mask after the hazard layer changed.
     pub fn refresh(&mut self, blocked: &[bool]) {

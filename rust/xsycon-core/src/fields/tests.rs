@@ -270,3 +270,57 @@ fn banded_decay_and_diffusion_are_the_two_passes() {
         }
     }
 }
+
+/// A tier of `diffuse_walled`.
+type WalledKernel = fn(&mut [f64], usize, f64, Diffusion, &mut DiffusionScratch, &[u8]);
+
+/// The wall rule folded into the diffusion's last pass (`diffuse_walled`, each SIMD tier)
+/// against the diffusion and then the rule on its own (`transport::fix_and_advect`
+/// without wind, as the wind's path applies it), bit for bit: random walls, both
+/// stencils, widths that are and are not multiples of the vector width.
+#[test]
+fn walled_diffusion_is_diffusion_then_the_wall_rule() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(17);
+    for (w, h) in [(33usize, 33usize), (8, 5), (129, 7), (3, 3), (17, 12)] {
+        let rows: Vec<String> = (0..h)
+            .map(|r| (0..w).map(|c| if (r, c) != (0, 0) && rng.random::<f64>() < 0.3 { '#' } else { '.' }).collect())
+            .collect();
+        let quoted: Vec<String> = rows.iter().map(|r| format!("\"{r}\"")).collect();
+        let toml = format!(
+            "world_width = {w}\nworld_height = {h}\nnum_carriers = 1\nhazard = 0.0\ninitial_des = 0\nmax_active_des = 1\n\
+             service_radius = 1.0\nseparation_radius = 0.5\n[map]\nrows = [{}]",
+            quoted.join(", ")
+        );
+        let cfg = Config::from_table(toml.parse().unwrap()).unwrap_or_else(|e| panic!("{e}"));
+        let torus = Torus::new(w, h);
+        let map = Map::of(&cfg, &torus).unwrap().unwrap();
+        for kind in [Diffusion::Moore8, Diffusion::Vonneumann4] {
+            // A field as a tick leaves it: 0 on the walls.
+            let v: Vec<f64> = (0..w * h).map(|p| if map.walls[p] { 0.0 } else { rng.random::<f64>() * 5.0 }).collect();
+            let mut want = v.clone();
+            diffuse(&mut want, w, 0.3, kind, &mut DiffusionScratch::default());
+            transport::fix_and_advect(&mut want, &v, &torus, 0.3, kind, Some(&map), None);
+            let bits = |x: &[f64]| x.iter().map(|y| y.to_bits()).collect::<Vec<_>>();
+            #[allow(unused_mut)]
+            let mut tiers: Vec<(&str, WalledKernel)> =
+                vec![("dispatched", diffuse_walled), ("plain", diffuse_walled_body)];
+            #[cfg(target_arch = "x86_64")]
+            {
+                if has_avx512() {
+                    // SAFETY: the CPU has AVX-512, checked just above.
+                    tiers.push(("AVX-512", |v, w, d, k, s, c| unsafe { diffuse_walled_avx512(v, w, d, k, s, c) }));
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2, checked just above.
+                    tiers.push(("AVX2", |v, w, d, k, s, c| unsafe { diffuse_walled_avx2(v, w, d, k, s, c) }));
+                }
+            }
+            for (name, f) in tiers {
+                let mut got = v.clone();
+                f(&mut got, w, 0.3, kind, &mut DiffusionScratch::default(), &map.wall_class);
+                assert_eq!(bits(&got), bits(&want), "{name}, {w} x {h}, {kind:?}");
+            }
+        }
+    }
+}

@@ -59,15 +59,33 @@ pub(super) fn fix_and_advect(
 /// The shares a wall-adjacent patch would have given to its wall neighbours stay: `before`
 /// gives each wall-adjacent patch's value before the diffusion, in the order of
 /// `Map::wall_adjacent`.
-pub(super) fn keep_wall_shares(v: &mut [f64], before: impl Iterator<Item = f64>, d: f64, kind: Diffusion, m: &Map) {
-    // The share for each count of wall neighbours, computed once (a division a patch saved).
-    let share: [f64; 9] = std::array::from_fn(|walls| kept_share(d, kind, walls as u8, walls as u8));
+fn keep_wall_shares(v: &mut [f64], before: impl Iterator<Item = f64>, d: f64, kind: Diffusion, m: &Map) {
     for (&(p, moore, vn), before) in m.wall_adjacent.iter().zip(before) {
-        let walls = match kind {
-            Diffusion::Moore8 => moore,
-            Diffusion::Vonneumann4 => vn,
-        };
-        v[p as usize] += share[walls as usize] * before;
+        v[p as usize] += kept_share(d, kind, moore, vn) * before;
+    }
+}
+
+/// Walls hold no field.
+fn zero_walls(v: &mut [f64], m: &Map) {
+    for &p in &m.wall_cells {
+        v[p as usize] = 0.0;
+    }
+}
+
+/// The wall rule at one patch of class `class` ([`Map::wall_class`]), from its plain
+/// diffusion `new` and its value `before` the diffusion: the same values as
+/// [`keep_wall_shares`] then [`zero_walls`], written as selects so that the diffusion's
+/// last pass stays vectorised ([`super::diffuse_walled`]).
+#[inline(always)]
+pub(super) fn walled(new: f64, before: f64, class: u8, d: f64, kind: Diffusion) -> f64 {
+    let (moore, vn) = (class & 0xf, class >> 4);
+    let kept = new + kept_share(d, kind, moore, vn) * before;
+    if class == Map::WALL_CLASS {
+        0.0
+    } else if class == 0 {
+        new
+    } else {
+        kept
     }
 }
 
@@ -79,12 +97,5 @@ pub(super) fn kept_share(d: f64, kind: Diffusion, moore: u8, vn: u8) -> f64 {
     match kind {
         Diffusion::Moore8 => d * moore as f64 / 8.0,
         Diffusion::Vonneumann4 => d * vn as f64 / 4.0,
-    }
-}
-
-/// Walls hold no field.
-pub(super) fn zero_walls(v: &mut [f64], m: &Map) {
-    for &p in &m.wall_cells {
-        v[p as usize] = 0.0;
     }
 }
