@@ -6,15 +6,21 @@
 //! p_new_de and max_active_des scale with the area (p_new_de capped at 1, SPEC's one
 //! arrival per tick). `cargo bench --bench scale -- 1025` runs the sizes whose world
 //! side matches; `XSYCON_THREADS` sets the core's thread count (default: all cores).
+//! `cargo bench --bench scale -- map` times a large world on a map instead:
+//! configs/scale/city_1032.toml against the same config without its `[map]`, in turn.
 mod common;
 
 use common::scale_config;
 use std::time::Instant;
-use xsycon_core::Simulation;
+use xsycon_core::{Config, Simulation};
 
 /// Best-of-3 seconds per tick over `ticks` ticks, after `warm` ticks of warm-up.
 fn seconds_per_tick(side: u32, carriers: u32, warm: u32, ticks: u32) -> f64 {
-    let mut sim = Simulation::new(scale_config(side, carriers), 1, false).unwrap();
+    seconds_per_tick_of(scale_config(side, carriers), warm, ticks)
+}
+
+fn seconds_per_tick_of(cfg: Config, warm: u32, ticks: u32) -> f64 {
+    let mut sim = Simulation::new(cfg, 1, false).unwrap();
     for _ in 0..warm {
         sim.step();
     }
@@ -29,8 +35,27 @@ fn seconds_per_tick(side: u32, carriers: u32, warm: u32, ticks: u32) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The city map over a 1032^2 world against the same world without walls, three rounds
+/// in turn (the host's speed moves between minutes).
+fn map_rows() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/scale/city_1032.toml");
+    let city = Config::load(Some(&path), Default::default()).unwrap();
+    let open = Config { map: None, ..city.clone() };
+    println!("{} ({} carriers), 200 ticks after 20, ticks/s", path.display(), city.num_carriers);
+    println!("{:>5} {:>10} {:>10} {:>8}", "round", "city map", "no walls", "ratio");
+    for round in 1..=3 {
+        let with_map = 1.0 / seconds_per_tick_of(city.clone(), 20, 200);
+        let without = 1.0 / seconds_per_tick_of(open.clone(), 20, 200);
+        println!("{round:>5} {with_map:>10.1} {without:>10.1} {:>7.2}x", with_map / without);
+    }
+}
+
 fn main() {
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    if filter.iter().any(|f| f == "map") {
+        map_rows();
+        return;
+    }
     let sizes: &[(u32, u32)] = &[
         (33, 10),
         (33, 25),
