@@ -187,7 +187,7 @@ impl Fields {
         if use_look_ahead && computed_ahead.hz {
             std::mem::swap(&mut self.hz, &mut self.ahead.hz);
             if computed_ahead.de {
-                self.ahead.add_sources(&mut self.de, torus, map, cfg, source_patches, write_sources);
+                self.ahead.add_sources(&mut self.de, torus.width, map, cfg, source_patches, write_sources);
                 std::mem::swap(&mut self.de, &mut self.ahead.de);
                 if computed_ahead.utility {
                     self.ahead.utility_with_sources(&self.de, &self.hz, cfg.kappa);

@@ -73,13 +73,12 @@ impl Ahead {
     pub(super) fn add_sources(
         &mut self,
         before: &mut [f64],
-        torus: &Torus,
+        width: usize,
         map: Option<&Map>,
         cfg: &Config,
         source_patches: &[u32],
         write_sources: impl FnOnce(&mut [f64]),
     ) {
-        let width = torus.width;
         let (w, h) = (width, before.len() / width);
         around(source_patches, w, h, &mut self.near);
         around(&self.near, w, h, &mut self.far);
@@ -91,20 +90,10 @@ impl Ahead {
         for &q in &self.near {
             let q = q as usize;
             let diffused = diffused_at(before, q, w, h, cfg.diff_de, cfg.diffusion);
+            // With walls, the whole-field transport's wall rule at the patch (a wall's
+            // `before` is 0, so the diffusion took nothing from it).
             self.de[q] = match map {
-                // The whole-field transport's wall rule at one patch (fields/transport.rs):
-                // a wall holds nothing; a patch keeps the shares bound for its walls (a
-                // wall's `before` is 0, so the diffusion took nothing from it).
-                Some(m) if m.walls[q] => 0.0,
-                Some(m) => {
-                    let walls = |ps: &[u32]| ps.iter().filter(|&&p| m.walls[p as usize]).count() as u8;
-                    let (moore, vn) = (walls(&torus.block9[q]), walls(&torus.neighbours4[q]));
-                    if moore > 0 {
-                        diffused + transport::kept_share(cfg.diff_de, cfg.diffusion, moore, vn) * before[q]
-                    } else {
-                        diffused
-                    }
-                }
+                Some(m) => transport::walled(diffused, before[q], m.wall_class[q], cfg.diff_de, cfg.diffusion),
                 None => diffused,
             };
         }

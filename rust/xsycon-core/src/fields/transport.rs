@@ -27,7 +27,7 @@ pub(super) fn fix_and_advect(
     wind: Option<(f64, f64)>,
 ) {
     if let Some(m) = map {
-        keep_wall_shares(v, m.wall_adjacent.iter().map(|&(p, ..)| prev[p as usize]), d, kind, m);
+        keep_wall_shares(v, prev, d, kind, m);
     }
     if let Some((ux, uy)) = wind {
         let (ax, ay) = (ux.abs(), uy.abs());
@@ -56,12 +56,11 @@ pub(super) fn fix_and_advect(
     }
 }
 
-/// The shares a wall-adjacent patch would have given to its wall neighbours stay: `before`
-/// gives each wall-adjacent patch's value before the diffusion, in the order of
-/// `Map::wall_adjacent`.
-fn keep_wall_shares(v: &mut [f64], before: impl Iterator<Item = f64>, d: f64, kind: Diffusion, m: &Map) {
-    for (&(p, moore, vn), before) in m.wall_adjacent.iter().zip(before) {
-        v[p as usize] += kept_share(d, kind, moore, vn) * before;
+/// The shares a wall-adjacent patch would have given to its wall neighbours stay (from
+/// `prev`, the field before the diffusion).
+fn keep_wall_shares(v: &mut [f64], prev: &[f64], d: f64, kind: Diffusion, m: &Map) {
+    for &(p, moore, vn) in &m.wall_adjacent {
+        v[p as usize] += kept_share(d, kind, moore, vn) * prev[p as usize];
     }
 }
 
@@ -91,9 +90,10 @@ pub(super) fn walled(new: f64, before: f64, class: u8, d: f64, kind: Diffusion) 
 
 /// The share of its value a patch with `moore` walls among its 8 neighbours and `vn` among
 /// its 4 keeps instead of giving it to them (d walls / k for the stencil's k): the one
-/// expression of the rule, for the whole field and for one patch (fields/ahead.rs).
-#[inline]
-pub(super) fn kept_share(d: f64, kind: Diffusion, moore: u8, vn: u8) -> f64 {
+/// expression of the rule, for the whole field and for one patch ([`walled`], also the
+/// look-ahead's patch-up around sources, fields/ahead.rs).
+#[inline(always)]
+fn kept_share(d: f64, kind: Diffusion, moore: u8, vn: u8) -> f64 {
     match kind {
         Diffusion::Moore8 => d * moore as f64 / 8.0,
         Diffusion::Vonneumann4 => d * vn as f64 / 4.0,
