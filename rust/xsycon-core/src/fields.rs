@@ -428,7 +428,6 @@ impl DiffusionScratch {
 #[inline(always)]
 fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch) {
     let (w, n) = (width, v.len());
-    let h = n / w;
     let rows = scratch.rows(n, w);
     match kind {
         Diffusion::Moore8 => {
@@ -440,15 +439,7 @@ fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &
             }
         }
         Diffusion::Vonneumann4 => {
-            // rows = v[x-1] + v[x+1]; then add v[y-1] + v[y+1] before v is overwritten.
-            let rows = &mut rows[..n];
-            row_sums(v, rows, w, false);
-            for y in 0..h {
-                let (up, down) = (((y + h - 1) % h) * w, ((y + 1) % h) * w);
-                for x in 0..w {
-                    rows[y * w + x] = vonneumann4_sum(rows[y * w + x], v[up + x], v[down + x]);
-                }
-            }
+            let rows = vonneumann4_neighbour_sums(v, rows, w);
             let (keep, share) = vonneumann4_weights(d);
             for (c, p) in v.iter_mut().zip(rows.iter()) {
                 *c = vonneumann4_combine(keep, share, *c, *p);
@@ -484,15 +475,7 @@ fn diffuse_walled_body(
             }
         }
         Diffusion::Vonneumann4 => {
-            let h = n / w;
-            let rows = &mut rows[..n];
-            row_sums(v, rows, w, false);
-            for y in 0..h {
-                let (up, down) = (((y + h - 1) % h) * w, ((y + 1) % h) * w);
-                for x in 0..w {
-                    rows[y * w + x] = vonneumann4_sum(rows[y * w + x], v[up + x], v[down + x]);
-                }
-            }
+            let rows = vonneumann4_neighbour_sums(v, rows, w);
             let (keep, share) = vonneumann4_weights(d);
             for ((c, p), &k) in v.iter_mut().zip(rows.iter()).zip(wall_class) {
                 let new = vonneumann4_combine(keep, share, *c, *p);
@@ -500,6 +483,23 @@ fn diffuse_walled_body(
             }
         }
     }
+}
+
+/// vonneumann4's sums of the four neighbours of each patch of `v` into the first `v.len()`
+/// of `rows`: left + right, then up + down added before `v` is overwritten.
+#[inline(always)]
+fn vonneumann4_neighbour_sums<'a>(v: &[f64], rows: &'a mut [f64], w: usize) -> &'a [f64] {
+    let n = v.len();
+    let h = n / w;
+    let rows = &mut rows[..n];
+    row_sums(v, rows, w, false);
+    for y in 0..h {
+        let (up, down) = (((y + h - 1) % h) * w, ((y + 1) % h) * w);
+        for x in 0..w {
+            rows[y * w + x] = vonneumann4_sum(rows[y * w + x], v[up + x], v[down + x]);
+        }
+    }
+    rows
 }
 
 /// moore8's row sums into the padded layout of [`DiffusionScratch::rows`].
