@@ -12,6 +12,7 @@ asking for map.repeat: the same world, for a build from before map.repeat.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 import tomllib
 from pathlib import Path
@@ -24,29 +25,52 @@ def tiled(path: Path) -> xs.Config:
     grid repeated over the world into map.rows here, as map.repeat does: the same world
     for a build from before map.repeat, which refuses the key."""
     table = tomllib.loads(path.read_text())
-    m = table["map"]
+    m = table.get("map", {})
+    if not (m.get("repeat") and m.get("file")):
+        raise ValueError(f"{path}: --tile expects a [map] with file and repeat = true")
+    del m["repeat"]
     lines = (path.parent / m.pop("file")).read_text().splitlines()
     grid = [line.rstrip() for line in lines if line.strip() and not line.startswith(";")]
-    assert m.pop("repeat"), "a map with repeat = true"
     w, h = table["world_width"], table["world_height"]
     rows = [(row * (w // len(row) + 1))[:w] for row in grid]
     m["rows"] = [rows[r % len(rows)] for r in range(h)]
     return xs.Config(**table)
 
 
+def count(minimum: int):
+    """An argparse type: a whole number of at least `minimum`."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("config")
-    p.add_argument("--ticks", type=int, default=200)
-    p.add_argument("--warmup", type=int, default=20)
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--ticks", type=count(1), default=200)
+    p.add_argument("--warmup", type=count(0), default=20)
+    p.add_argument("--seed", type=count(0), default=1)
     p.add_argument("--tile", action="store_true", help="repeat the map's grid into map.rows here")
     args = p.parse_args()
-    cfg = tiled(Path(args.config)) if args.tile else xs.load_config(args.config)
-    sim = xs.Simulation(cfg, args.seed)
-    sim.step(args.warmup)
-    t = time.perf_counter()
-    sim.step(args.ticks)
+    try:
+        cfg = tiled(Path(args.config)) if args.tile else xs.load_config(args.config)
+        sim = xs.Simulation(cfg, args.seed)
+        sim.step(args.warmup)
+        t = time.perf_counter()
+        sim.step(args.ticks)
+    except KeyboardInterrupt:
+        print("config_ticks: interrupted", file=sys.stderr)
+        sys.exit(130)
+    except (OSError, ValueError, TypeError, KeyError) as e:
+        p.exit(2, f"config_ticks: {e}\n")
     print(f"{args.ticks / (time.perf_counter() - t):.1f} ticks/s")
 
 
