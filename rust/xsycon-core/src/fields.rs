@@ -14,6 +14,7 @@ mod banded;
 use banded::{decay_demand_diffuse_into_body, decay_hazard_diffuse_into_body};
 mod sums;
 mod transport;
+use transport::{diffuse_walled_body, transport_wind_into_body};
 
 pub use sums::sum_and_sumsq;
 
@@ -99,6 +100,14 @@ simd_dispatch!(
 );
 
 simd_dispatch!(
+    /// Transport with wind (fields/transport.rs) of `src` into `dst`: the diffusion with
+    /// share `d` (`stencil` = (d, kind)), the no-flux rule at walls (`wall_class`,
+    /// [`Map::wall_class`], if there are walls) and the advection by the wind velocity
+    /// `wind` (u_x, u_y), all in the diffusion's last pass; see `transport_wind_into_body`.
+    transport_wind_into, transport_wind_into_avx512, transport_wind_into_avx2, transport_wind_into_body, (src: &[f64], dst: &mut [f64], width: usize, stencil: (f64, Diffusion), scratch: &mut DiffusionScratch, wall_class: Option<&[u8]>, wind: (f64, f64))
+);
+
+simd_dispatch!(
     /// phi_hz's [`decay_hazard_into`] then [`diffuse`] with moore8 (`cfg`'s rates), in one
     /// sweep over bands of rows (fields/banded.rs): the same values. For fields at least
     /// three rows high.
@@ -125,9 +134,9 @@ pub struct Fields {
     scratch: DiffusionScratch,
     /// phi_hz's own scratch when the two fields are updated at once (large worlds).
     scratch_hz: DiffusionScratch,
-    /// The field before this tick's transport (only with walls or wind), per field.
-    prev: Vec<f64>,
-    prev_hz: Vec<f64>,
+    /// The buffer a field's transport with wind writes into and swaps with it, per field.
+    spare: AlignedBuf,
+    spare_hz: AlignedBuf,
     /// Sum and sum of squares of phi_de after the last update.
     pub(crate) de_sums: (f64, f64),
     /// The next tick's update, computed during this tick's moves (large worlds).
@@ -147,8 +156,8 @@ impl Fields {
             hz: AlignedBuf::zeros(num_patches),
             scratch: DiffusionScratch::default(),
             scratch_hz: DiffusionScratch::default(),
-            prev: Vec::new(),
-            prev_hz: Vec::new(),
+            spare: AlignedBuf::default(),
+            spare_hz: AlignedBuf::default(),
             de_sums: (0.0, 0.0),
             ahead: ahead::Ahead::default(),
             utility: AlignedBuf::default(),
@@ -184,40 +193,33 @@ impl Fields {
         let medium = Medium::at(cfg, torus, map, ticks);
         let computed_ahead = self.ahead.take(ticks);
         self.utility_tick = None;
-        if use_look_ahead && computed_ahead.hz {
+        if use_look_ahead && computed_ahead.fields {
             std::mem::swap(&mut self.hz, &mut self.ahead.hz);
-            if computed_ahead.de {
-                self.ahead.add_sources(&mut self.de, torus.width, map, cfg, source_patches, write_sources);
-                std::mem::swap(&mut self.de, &mut self.ahead.de);
-                if computed_ahead.utility {
-                    self.ahead.utility_with_sources(&self.de, &self.hz, cfg.kappa);
-                    std::mem::swap(&mut self.utility, &mut self.ahead.utility);
-                    self.utility_tick = Some(ticks);
-                }
-            } else {
-                // Its sums too are left to this tick's look-ahead.
-                update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources, false);
+            self.ahead.add_sources(&mut self.de, &medium, source_patches, write_sources);
+            std::mem::swap(&mut self.de, &mut self.ahead.de);
+            if computed_ahead.utility {
+                self.ahead.utility_with_sources(&self.de, &self.hz, cfg.kappa);
+                std::mem::swap(&mut self.utility, &mut self.ahead.utility);
+                self.utility_tick = Some(ticks);
             }
             return;
         }
-        let hazard = |hz: &mut [f64], scratch: &mut DiffusionScratch, prev: &mut Vec<f64>| {
+        let hazard = |hz: &mut AlignedBuf, scratch: &mut DiffusionScratch, spare: &mut AlignedBuf| {
             decay_hazard(hz, 1.0 - cfg.decay_hz, hazard_sources, cfg.hz_source);
-            medium.transport(hz, cfg.diff_hz, scratch, prev);
+            medium.transport(hz, cfg.diff_hz, scratch, spare);
         };
         if crate::scale::is_large(self.de.len()) {
             let (de, hz) = (&mut self.de, &mut self.hz);
             let (s_de, s_hz) = (&mut self.scratch, &mut self.scratch_hz);
-            let (p_de, p_hz) = (&mut self.prev, &mut self.prev_hz);
-            let demand = || update_demand(de, &medium, s_de, p_de, write_sources, true);
-            let (sums, ()) = rayon::join(demand, || hazard(hz, s_hz, p_hz));
-            self.de_sums = sums.expect("asked for the sums");
+            let (p_de, p_hz) = (&mut self.spare, &mut self.spare_hz);
+            let demand = || update_demand(de, &medium, s_de, p_de, write_sources);
+            (self.de_sums, ()) = rayon::join(demand, || hazard(hz, s_hz, p_hz));
         } else {
             // The same steps one field after the other (SPEC 4 lists phi_hz's decay before
             // phi_de's sources, but neither reads the other field, so no value changes).
             // phi_de does not change again before this tick's statistics are sampled.
-            let sums = update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.prev, write_sources, true);
-            self.de_sums = sums.expect("asked for the sums");
-            hazard(&mut self.hz, &mut self.scratch, &mut self.prev);
+            self.de_sums = update_demand(&mut self.de, &medium, &mut self.scratch, &mut self.spare, write_sources);
+            hazard(&mut self.hz, &mut self.scratch, &mut self.spare);
         }
     }
 
@@ -256,8 +258,8 @@ impl Fields {
             ahead: &mut self.ahead,
             scratch_de: &mut self.scratch,
             scratch_hz: &mut self.scratch_hz,
-            prev_de: &mut self.prev,
-            prev_hz: &mut self.prev_hz,
+            spare_de: &mut self.spare,
+            spare_hz: &mut self.spare_hz,
             de_sums: &mut self.de_sums,
         };
         let utility = (self.utility_tick == Some(ticks)).then_some(&self.utility[..]);
@@ -265,25 +267,19 @@ impl Fields {
     }
 }
 
-/// phi_de's update (SPEC 4.1, 4.2, 4.4, 4.5); with `sums`, also its sum and sum of squares
-/// after it (phi_de does not change again before this tick's statistics are sampled).
+/// phi_de's update (SPEC 4.1, 4.2, 4.4, 4.5), returning its sum and sum of squares after
+/// it (phi_de does not change again before this tick's statistics are sampled).
 fn update_demand(
-    de: &mut [f64],
+    de: &mut AlignedBuf,
     medium: &Medium<'_>,
     scratch: &mut DiffusionScratch,
-    prev: &mut Vec<f64>,
+    spare: &mut AlignedBuf,
     write_sources: impl FnOnce(&mut [f64]),
-    sums: bool,
-) -> Option<(f64, f64)> {
+) -> (f64, f64) {
     let cfg = medium.cfg;
     decay_demand(de, 1.0 - cfg.decay_de, cfg.leak_de);
     write_sources(de);
-    if sums {
-        Some(medium.transport_with_sums(de, cfg.diff_de, scratch, prev))
-    } else {
-        medium.transport(de, cfg.diff_de, scratch, prev);
-        None
-    }
+    medium.transport_with_sums(de, cfg.diff_de, scratch, spare)
 }
 
 /// What a field's transport at one tick depends on besides the field: the stencil, the
@@ -309,36 +305,37 @@ impl<'a> Medium<'a> {
     /// diffusion's own pass where walls and wind are off and the stencil is moore8).
     fn transport_with_sums(
         &self,
-        v: &mut [f64],
+        v: &mut AlignedBuf,
         d: f64,
         scratch: &mut DiffusionScratch,
-        prev: &mut Vec<f64>,
+        spare: &mut AlignedBuf,
     ) -> (f64, f64) {
         if self.is_plain() && matches!(self.cfg.diffusion, Diffusion::Moore8) {
             return diffuse_moore8_with_sums(v, self.torus.width, d, scratch);
         }
-        self.transport(v, d, scratch, prev);
+        self.transport(v, d, scratch, spare);
         sum_and_sumsq(v)
     }
 
-    /// SPEC 4.5 for field `v` with share `d`, plus the wall and wind corrections.
-    fn transport(&self, v: &mut [f64], d: f64, scratch: &mut DiffusionScratch, prev: &mut Vec<f64>) {
+    /// SPEC 4.5 for field `v` with share `d`, plus the wall and wind corrections. With wind
+    /// the new field is written into `spare`, which then changes places with `v`.
+    fn transport(&self, v: &mut AlignedBuf, d: f64, scratch: &mut DiffusionScratch, spare: &mut AlignedBuf) {
         let kind = self.cfg.diffusion;
-        if self.is_plain() {
-            diffuse(v, self.torus.width, d, kind, scratch);
-            return;
-        }
         match (self.map, self.wind) {
+            (None, None) => diffuse(v, self.torus.width, d, kind, scratch),
             // Walls without wind: the rule needs each patch's value before the diffusion
             // and after, both at hand in the diffusion's last pass, which applies it (a
             // copy of the field and two passes of the rule were a third of a large world's
             // time on a map).
             (Some(map), None) => diffuse_walled(v, self.torus.width, d, kind, scratch, &map.wall_class),
-            _ => {
-                prev.clear();
-                prev.extend_from_slice(v);
-                diffuse(v, self.torus.width, d, kind, scratch);
-                transport::fix_and_advect(v, prev, self.torus, d, kind, self.map, self.wind);
+            // With wind the rule reads each patch's neighbours as they were before the
+            // transport, so the new field goes into a second buffer that then changes
+            // places with the field (no copy of the field, no pass of the rule's own).
+            (map, Some(wind)) => {
+                crate::pages::buffer_of_len(spare, v.len());
+                let classes = map.map(|m| &m.wall_class[..]);
+                transport_wind_into(v, spare, self.torus.width, (d, kind), scratch, classes, wind);
+                std::mem::swap(v, spare);
             }
         }
     }
@@ -408,6 +405,8 @@ pub struct DiffusionScratch {
     /// row's after the last, so that every patch's rows above, at and below are at i, i + w
     /// and i + 2 w (one flat loop, no wrapped rows).
     rows: AlignedBuf,
+    /// One row of wall classes of a world without walls, all 0 ([`transport_wind_into`]).
+    open_row: Vec<u8>,
 }
 
 impl DiffusionScratch {
@@ -443,43 +442,6 @@ fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &
             let (keep, share) = vonneumann4_weights(d);
             for (c, p) in v.iter_mut().zip(rows.iter()) {
                 *c = vonneumann4_combine(keep, share, *c, *p);
-            }
-        }
-    }
-}
-
-/// [`diffuse_body`] with the wall rule of fields/transport.rs folded into its last pass:
-/// each patch's new value and its value before are at hand there, so the rule takes no
-/// pass of its own over the field ([`transport::walled`], the same values as applying it
-/// after the diffusion). `wall_class` is [`Map::wall_class`].
-#[inline(always)]
-fn diffuse_walled_body(
-    v: &mut [f64],
-    width: usize,
-    d: f64,
-    kind: Diffusion,
-    scratch: &mut DiffusionScratch,
-    wall_class: &[u8],
-) {
-    let (w, n) = (width, v.len());
-    assert_eq!(wall_class.len(), n, "a wall class for every patch");
-    let rows = scratch.rows(n, w);
-    match kind {
-        Diffusion::Moore8 => {
-            moore8_padded_row_sums(v, rows, w);
-            let (keep, share) = moore8_weights(d);
-            let r = padded_rows(rows, w, n);
-            for ((((c, u), m), dn), &k) in v.iter_mut().zip(r.up).zip(r.mid).zip(r.down).zip(wall_class) {
-                let new = moore8_combine(keep, share, *c, *u, *m, *dn);
-                *c = transport::walled(new, *c, k, d, kind);
-            }
-        }
-        Diffusion::Vonneumann4 => {
-            let rows = vonneumann4_neighbour_sums(v, rows, w);
-            let (keep, share) = vonneumann4_weights(d);
-            for ((c, p), &k) in v.iter_mut().zip(rows.iter()).zip(wall_class) {
-                let new = vonneumann4_combine(keep, share, *c, *p);
-                *c = transport::walled(new, *c, k, d, kind);
             }
         }
     }

@@ -17,18 +17,18 @@ pub const BYTES_PER_CARRIER: u64 = size_of::<Carrier>() as u64 + 8 + 8 + 4 + 4 +
 pub const BYTES_PER_DEMAND: u64 = 64 + 56;
 
 /// Bytes per patch the scenario tables of `cfg` add: walls, the movement mask, the open
-/// and wall lists, the wall-adjacent table and the wall classes (`[map]`); the field
-/// before transport (`[wind]`: the wall rule alone needs none, fields/transport.rs); the
-/// way home (`[battery]`); arrival weights (`[hotspots]`).
+/// and wall lists, the wall-adjacent table and the wall classes (`[map]`); the buffer the
+/// transport with wind writes into (`[wind]`: the wall rule alone needs none,
+/// fields/transport.rs); the way home (`[battery]`); arrival weights (`[hotspots]`).
 pub fn scenario_bytes_per_patch(cfg: &Config) -> u64 {
     let map = cfg.map.is_some() as u64 * (1 + 1 + 4 + 4 + 6 + 1);
-    let prev = cfg.wind.is_some() as u64 * 8;
-    map + prev + cfg.battery.is_some() as u64 * 4 + cfg.hotspots.is_some() as u64 * 8
+    let spare = cfg.wind.is_some() as u64 * 8;
+    map + spare + cfg.battery.is_some() as u64 * 4 + cfg.hotspots.is_some() as u64 * 8
 }
 
 /// Bytes per patch a large world adds (src/scale.rs): phi_hz's own diffusion scratch, for
 /// the two fields updated at once, and the next tick's phi_de and phi_hz computed during
-/// the moves (fields/ahead.rs), with phi_hz's own field before transport under wind; in
+/// the moves (fields/ahead.rs), with phi_hz's own buffer for the transport with wind; in
 /// a crowded world whose turns are not planned (fleet/plan.rs), phi_de - kappa
 /// phi_hz of this tick and the next.
 pub fn large_world_bytes_per_patch(cfg: &Config) -> u64 {

@@ -9,14 +9,15 @@
 //!
 //! * this tick's sums of phi_de for the statistics (SPEC 9);
 //! * the next tick's phi_hz, in full;
-//! * the next tick's phi_de without its sources, decayed and transported (diffusion, and
-//!   at walls their no-flux rule; with wind phi_de is updated as before, in the next tick);
+//! * the next tick's phi_de without its sources, decayed and transported (diffusion, at
+//!   walls their no-flux rule, and the wind's advection, with the next tick's wind);
 //! * from those two, the next tick's phi_de - kappa phi_hz, the part of the greedy
 //!   utility the turns read (without `[sensing]`).
 //!
 //! The next tick's update swaps those in; for phi_de it decays the patches within two of a
 //! source in the old field, writes the sources there, and recomputes the transport (and
-//! the utility) on the patches within one of a source. Each value comes from the same
+//! the utility) on the patches within one of a source (the diffusion and the advection of
+//! a patch read only its 3 x 3 block). Each value comes from the same
 //! expressions as the whole-field kernels (fields.rs) and the turn on the same inputs, so
 //! both fields are bit for bit those of the plain update, and the utility that of the
 //! turn's own arithmetic (tests/scale_paths.rs moves the large-world threshold to check
@@ -37,15 +38,13 @@ use crate::torus::Torus;
 /// The buffers of the next tick's update and the tick they are for.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Ahead {
-    /// The tick whose update `hz` (and, if `has_de`, `de`) hold.
+    /// The tick whose update `hz` and `de` hold.
     tick: Option<u32>,
-    has_de: bool,
     /// The next phi_hz, in full.
     pub(super) hz: AlignedBuf,
     /// The next phi_de without its sources.
     pub(super) de: AlignedBuf,
-    /// phi_de - kappa phi_hz of those two (if `has_utility`, which implies `has_de`),
-    /// made exact near the sources by [`Ahead::utility_with_sources`].
+    /// phi_de - kappa phi_hz of those two (if `has_utility`), made exact near the sources by [`Ahead::utility_with_sources`].
     has_utility: bool,
     pub(super) utility: AlignedBuf,
     /// The patches within one (`near`) and two (`far`) of a source, reused.
@@ -53,10 +52,10 @@ pub(super) struct Ahead {
     far: Vec<u32>,
 }
 
-/// Which fields were computed ahead for a tick.
+/// What was computed ahead for a tick.
 pub(super) struct Computed {
-    pub hz: bool,
-    pub de: bool,
+    /// Both fields' updates (phi_de's without its sources).
+    pub fields: bool,
     pub utility: bool,
 }
 
@@ -64,22 +63,22 @@ impl Ahead {
     /// What was computed for tick `ticks`; forgotten either way (it is used at most once).
     pub(super) fn take(&mut self, ticks: u32) -> Computed {
         let ready = self.tick.take() == Some(ticks);
-        Computed { hz: ready, de: ready && self.has_de, utility: ready && self.has_utility }
+        Computed { fields: ready, utility: ready && self.has_utility }
     }
 
     /// phi_de's update from `before` (the field before it, which this overwrites near the
     /// sources) and the sourceless update computed ahead (`self.de`, which becomes the
-    /// update): `write_sources` writes only on `source_patches`.
+    /// update) through `medium` (the update's tick's): `write_sources` writes only on
+    /// `source_patches`.
     pub(super) fn add_sources(
         &mut self,
         before: &mut [f64],
-        width: usize,
-        map: Option<&Map>,
-        cfg: &Config,
+        medium: &Medium<'_>,
         source_patches: &[u32],
         write_sources: impl FnOnce(&mut [f64]),
     ) {
-        let (w, h) = (width, before.len() / width);
+        let (cfg, torus, map) = (medium.cfg, medium.torus, medium.map);
+        let (w, h) = (torus.width, before.len() / torus.width);
         around(source_patches, w, h, &mut self.near);
         around(&self.near, w, h, &mut self.far);
         let (keep, leak) = (1.0 - cfg.decay_de, cfg.leak_de);
@@ -87,14 +86,19 @@ impl Ahead {
             before[q as usize] = decay_demand_one(before[q as usize], keep, leak);
         }
         write_sources(before);
+        let (d, kind) = (cfg.diff_de, cfg.diffusion);
+        let upwind = medium.wind.map(transport::Upwind::of);
         for &q in &self.near {
             let q = q as usize;
-            let diffused = diffused_at(before, q, w, h, cfg.diff_de, cfg.diffusion);
-            // With walls, the whole-field transport's wall rule at the patch (a wall's
-            // `before` is 0, so the diffusion took nothing from it).
-            self.de[q] = match map {
-                Some(m) => transport::walled(diffused, before[q], m.wall_class[q], cfg.diff_de, cfg.diffusion),
-                None => diffused,
+            let diffused = diffused_at(before, q, w, h, d, kind);
+            // The whole-field transport's rules at the patch: with wind the advection and
+            // the wall rule, which read only the patch's 3 x 3 block (decayed above);
+            // with walls only the wall rule (a wall's `before` is 0, so the diffusion took
+            // nothing from it).
+            self.de[q] = match (upwind, map) {
+                (Some(u), map) => u.at(diffused, before, q, torus, map.map(|m| &m.wall_class[..]), (d, kind)),
+                (None, Some(m)) => transport::walled(diffused, before[q], m.wall_class[q], d, kind),
+                (None, None) => diffused,
             };
         }
     }
@@ -160,8 +164,8 @@ pub(crate) struct LookAhead<'a> {
     pub(super) ahead: &'a mut Ahead,
     pub(super) scratch_de: &'a mut DiffusionScratch,
     pub(super) scratch_hz: &'a mut DiffusionScratch,
-    pub(super) prev_de: &'a mut Vec<f64>,
-    pub(super) prev_hz: &'a mut Vec<f64>,
+    pub(super) spare_de: &'a mut AlignedBuf,
+    pub(super) spare_hz: &'a mut AlignedBuf,
     pub(super) de_sums: &'a mut (f64, f64),
 }
 
@@ -178,11 +182,7 @@ impl LookAhead<'_> {
         let plain = medium.is_plain();
         let (de_now, hz_now, sources) = (self.de, self.hz, self.hazard_sources);
         let (scratch_de, scratch_hz, de_sums) = (self.scratch_de, self.scratch_hz, self.de_sums);
-        let (prev_de, prev_hz) = (self.prev_de, self.prev_hz);
-        // phi_de is computed ahead unless the wind blows (its transport then changes from
-        // tick to tick with the wind's velocity, which is computed for the next tick too,
-        // but not built: the sources' patch-up would need the advection at one patch).
-        let de_ahead = medium.wind.is_none();
+        let (spare_de, spare_hz) = (self.spare_de, self.spare_hz);
         let (next_hz, next_de) = (&mut a.hz, &mut a.de);
         // Plain moore8 transport on a field of three rows or more: decay and diffusion in
         // one sweep (fields/banded.rs), the same values as the two kernels one after the other.
@@ -196,23 +196,20 @@ impl LookAhead<'_> {
                     decay_hazard_diffuse_into(hz_now, next_hz, sources, cfg, w, scratch_hz);
                 } else {
                     decay_hazard_into(hz_now, next_hz, 1.0 - cfg.decay_hz, sources, cfg.hz_source);
-                    medium.transport(next_hz, cfg.diff_hz, scratch_hz, prev_hz);
+                    medium.transport(next_hz, cfg.diff_hz, scratch_hz, spare_hz);
                 }
             },
             || {
-                if de_ahead {
-                    crate::pages::buffer_of_len(next_de, n);
-                    if banded {
-                        decay_demand_diffuse_into(de_now, next_de, cfg, w, scratch_de);
-                    } else {
-                        decay_demand_into(de_now, next_de, 1.0 - cfg.decay_de, cfg.leak_de);
-                        medium.transport(next_de, cfg.diff_de, scratch_de, prev_de);
-                    }
+                crate::pages::buffer_of_len(next_de, n);
+                if banded {
+                    decay_demand_diffuse_into(de_now, next_de, cfg, w, scratch_de);
+                } else {
+                    decay_demand_into(de_now, next_de, 1.0 - cfg.decay_de, cfg.leak_de);
+                    medium.transport(next_de, cfg.diff_de, scratch_de, spare_de);
                 }
             },
         );
-        a.has_de = de_ahead;
-        a.has_utility = a.has_de && crate::scale::look_ahead_makes_utility(cfg);
+        a.has_utility = crate::scale::look_ahead_makes_utility(cfg);
         if a.has_utility {
             crate::pages::buffer_of_len(&mut a.utility, n);
             // Element by element: the halves give the same values as one pass.

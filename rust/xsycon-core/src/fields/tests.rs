@@ -271,6 +271,24 @@ fn banded_decay_and_diffusion_are_the_two_passes() {
     }
 }
 
+/// A `w` x `h` torus with random walls on some 30% of its patches (never the first).
+fn random_walls(rng: &mut rand_pcg::Pcg64, w: usize, h: usize) -> (Torus, Map) {
+    use rand::RngExt;
+    let rows: Vec<String> = (0..h)
+        .map(|r| (0..w).map(|c| if (r, c) != (0, 0) && rng.random::<f64>() < 0.3 { '#' } else { '.' }).collect())
+        .collect();
+    let quoted: Vec<String> = rows.iter().map(|r| format!("\"{r}\"")).collect();
+    let toml = format!(
+        "world_width = {w}\nworld_height = {h}\nnum_carriers = 1\nhazard = 0.0\ninitial_des = 0\nmax_active_des = 1\n\
+         service_radius = 1.0\nseparation_radius = 0.5\n[map]\nrows = [{}]",
+        quoted.join(", ")
+    );
+    let cfg = Config::from_table(toml.parse().unwrap()).unwrap_or_else(|e| panic!("{e}"));
+    let torus = Torus::new(w, h);
+    let map = Map::of(&cfg, &torus).unwrap().unwrap();
+    (torus, map)
+}
+
 /// A tier of `diffuse_walled`.
 type WalledKernel = fn(&mut [f64], usize, f64, Diffusion, &mut DiffusionScratch, &[u8]);
 
@@ -283,18 +301,7 @@ fn walled_diffusion_is_diffusion_then_the_wall_rule() {
     use rand::{RngExt, SeedableRng};
     let mut rng = rand_pcg::Pcg64::seed_from_u64(17);
     for (w, h) in [(33usize, 33usize), (8, 5), (129, 7), (3, 3), (17, 12)] {
-        let rows: Vec<String> = (0..h)
-            .map(|r| (0..w).map(|c| if (r, c) != (0, 0) && rng.random::<f64>() < 0.3 { '#' } else { '.' }).collect())
-            .collect();
-        let quoted: Vec<String> = rows.iter().map(|r| format!("\"{r}\"")).collect();
-        let toml = format!(
-            "world_width = {w}\nworld_height = {h}\nnum_carriers = 1\nhazard = 0.0\ninitial_des = 0\nmax_active_des = 1\n\
-             service_radius = 1.0\nseparation_radius = 0.5\n[map]\nrows = [{}]",
-            quoted.join(", ")
-        );
-        let cfg = Config::from_table(toml.parse().unwrap()).unwrap_or_else(|e| panic!("{e}"));
-        let torus = Torus::new(w, h);
-        let map = Map::of(&cfg, &torus).unwrap().unwrap();
+        let (torus, map) = random_walls(&mut rng, w, h);
         for kind in [Diffusion::Moore8, Diffusion::Vonneumann4] {
             // A field as a tick leaves it: 0 on the walls.
             let v: Vec<f64> = (0..w * h).map(|p| if map.walls[p] { 0.0 } else { rng.random::<f64>() * 5.0 }).collect();
@@ -320,6 +327,67 @@ fn walled_diffusion_is_diffusion_then_the_wall_rule() {
                 let mut got = v.clone();
                 f(&mut got, w, 0.3, kind, &mut DiffusionScratch::default(), &map.wall_class);
                 assert_eq!(bits(&got), bits(&want), "{name}, {w} x {h}, {kind:?}");
+            }
+        }
+    }
+}
+
+/// A tier of `transport_wind_into`.
+type WindKernel = fn(&[f64], &mut [f64], usize, (f64, Diffusion), &mut DiffusionScratch, Option<&[u8]>, (f64, f64));
+
+/// The transport with wind in one pass (`transport_wind_into`, each SIMD tier) against the
+/// diffusion and then the rules patch by patch (`transport::fix_and_advect`), bit for bit:
+/// with and without random walls, both stencils, winds from every quarter and along the
+/// axes, worlds three patches wide or high (the least a config allows) and widths that are
+/// and are not multiples of the vector width.
+#[test]
+fn wind_transport_is_diffusion_then_the_rules() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(23);
+    let winds = [(0.12, 0.07), (-0.2, 0.05), (0.03, -0.3), (-0.1, -0.1), (0.25, 0.0), (0.0, -0.25), (-0.0, 0.0)];
+    for (w, h) in [(33usize, 33usize), (8, 5), (129, 7), (3, 3), (17, 12), (3, 9), (7, 3), (4, 6)] {
+        let (torus, map) = random_walls(&mut rng, w, h);
+        for (walls, kind, &wind) in [None, Some(&map)]
+            .into_iter()
+            .flat_map(|m| [Diffusion::Moore8, Diffusion::Vonneumann4].map(move |k| (m, k)))
+            .flat_map(|(m, k)| winds.iter().map(move |u| (m, k, u)))
+        {
+            // A field as a tick leaves it: 0 on the walls.
+            let wall = |p: usize| walls.is_some_and(|m| m.walls[p]);
+            let v: Vec<f64> = (0..w * h).map(|p| if wall(p) { 0.0 } else { rng.random::<f64>() * 5.0 }).collect();
+            let mut want = v.clone();
+            diffuse(&mut want, w, 0.3, kind, &mut DiffusionScratch::default());
+            transport::fix_and_advect(&mut want, &v, &torus, 0.3, kind, walls, Some(wind));
+            let bits = |x: &[f64]| x.iter().map(|y| y.to_bits()).collect::<Vec<_>>();
+            #[allow(unused_mut)]
+            let mut tiers: Vec<(&str, WindKernel)> =
+                vec![("dispatched", transport_wind_into), ("plain", transport_wind_into_body)];
+            #[cfg(target_arch = "x86_64")]
+            {
+                if has_avx512() {
+                    // SAFETY: the CPU has AVX-512, checked just above.
+                    tiers.push(("AVX-512", |a, b, w, k, s, c, u| unsafe {
+                        transport_wind_into_avx512(a, b, w, k, s, c, u)
+                    }));
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2, checked just above.
+                    tiers
+                        .push(("AVX2", |a, b, w, k, s, c, u| unsafe { transport_wind_into_avx2(a, b, w, k, s, c, u) }));
+                }
+            }
+            let classes = walls.map(|m| &m.wall_class[..]);
+            // One scratch for every tier: a reused scratch must not change the values.
+            let mut scratch = DiffusionScratch::default();
+            for (name, f) in tiers {
+                let mut got = vec![f64::NAN; w * h];
+                f(&v, &mut got, w, (0.3, kind), &mut scratch, classes, wind);
+                assert_eq!(
+                    bits(&got),
+                    bits(&want),
+                    "{name}, {w} x {h}, {kind:?}, wind {wind:?}, walls {}",
+                    walls.is_some()
+                );
             }
         }
     }
