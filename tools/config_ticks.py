@@ -4,6 +4,7 @@ compare two builds run one after the other (docs/benchmarks.md, "Every face").
 
     python tools/config_ticks.py configs/scale/city_1032.toml [--ticks 200] [--warmup 20]
     python tools/config_ticks.py configs/scale/city_1032.toml --tile   # map.rows tiled here
+    python tools/config_ticks.py configs/scale/city_1032.toml --set wind.speed=0.1
 
 Prints "N ticks/s". `--tile` writes the repeated grid into map.rows itself instead of
 asking for map.repeat: the same world, for a build from before map.repeat.
@@ -18,12 +19,13 @@ import tomllib
 from pathlib import Path
 
 import xsycon_env as xs
+from xsycon_env.config import parse_set
 
 
-def tiled(path: Path) -> xs.Config:
+def tiled(path: Path, overrides: dict) -> xs.Config:
     """The config file at `path` (a `[map]` with `file` and `repeat`, no `base`) with its
     grid repeated over the world into map.rows here, as map.repeat does: the same world
-    for a build from before map.repeat, which refuses the key."""
+    for a build from before map.repeat, which refuses the key; then `overrides`."""
     table = tomllib.loads(path.read_text())
     m = table.get("map", {})
     if not (m.get("repeat") and m.get("file")):
@@ -34,7 +36,8 @@ def tiled(path: Path) -> xs.Config:
     w, h = table["world_width"], table["world_height"]
     rows = [(row * (w // len(row) + 1))[:w] for row in grid]
     m["rows"] = [rows[r % len(rows)] for r in range(h)]
-    return xs.Config(**table)
+    cfg = xs.Config(**table)
+    return cfg.replace(**overrides) if overrides else cfg
 
 
 def count(minimum: int):
@@ -59,9 +62,11 @@ def main() -> None:
     p.add_argument("--warmup", type=count(0), default=20)
     p.add_argument("--seed", type=count(0), default=1)
     p.add_argument("--tile", action="store_true", help="repeat the map's grid into map.rows here")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one config key (repeatable)")
     args = p.parse_args()
     try:
-        cfg = tiled(Path(args.config)) if args.tile else xs.load_config(args.config)
+        overrides = parse_set(args.set)
+        cfg = tiled(Path(args.config), overrides) if args.tile else xs.load_config(args.config, **overrides)
         sim = xs.Simulation(cfg, args.seed)
         sim.step(args.warmup)
         t = time.perf_counter()

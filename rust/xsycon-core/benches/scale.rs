@@ -35,18 +35,25 @@ fn seconds_per_tick_of(cfg: Config, warm: u32, ticks: u32) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// The city map over a 1032^2 world against the same world without walls, three rounds
-/// in turn (the host's speed moves between minutes).
+/// The city map over a 1032^2 world against the same world without walls, and the city
+/// with `[wind]` (its defaults: 0.1 patches a tick, east), three rounds in turn (the host's
+/// speed moves between minutes).
 fn map_rows() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/scale/city_1032.toml");
     let city = Config::load(Some(&path), Default::default()).unwrap();
     let open = Config { map: None, ..city.clone() };
+    let windy = Config { wind: Some(xsycon_core::scenario::WindConfig::default()), ..city.clone() };
     println!("{} ({} carriers), 200 ticks after 20, ticks/s", path.display(), city.num_carriers);
-    println!("{:>5} {:>10} {:>10} {:>8}", "round", "city map", "no walls", "ratio");
+    println!("{:>5} {:>10} {:>10} {:>8} {:>10} {:>8}", "round", "city map", "no walls", "ratio", "city+wind", "ratio");
     for round in 1..=3 {
         let with_map = 1.0 / seconds_per_tick_of(city.clone(), 20, 200);
         let without = 1.0 / seconds_per_tick_of(open.clone(), 20, 200);
-        println!("{round:>5} {with_map:>10.1} {without:>10.1} {:>7.2}x", with_map / without);
+        let with_wind = 1.0 / seconds_per_tick_of(windy.clone(), 20, 200);
+        println!(
+            "{round:>5} {with_map:>10.1} {without:>10.1} {:>7.2}x {with_wind:>10.1} {:>7.2}x",
+            with_map / without,
+            with_wind / with_map
+        );
     }
 }
 
