@@ -4,10 +4,12 @@ use crate::config::Config;
 use crate::fleet::Fleet;
 use crate::metrics::Metrics;
 use crate::rng::{stream, SimRng, Stream};
-use crate::scenario::HotspotsConfig;
 use crate::shuffle::Shuffle;
 use crate::torus::Torus;
 use rand::RngExt;
+
+mod hotspots;
+pub use hotspots::intensity;
 
 /// An active demand (SPEC 5.1).
 #[derive(Debug, Clone, PartialEq)]
@@ -51,8 +53,8 @@ pub struct Demands {
     beacon_rng: Option<SimRng>,
     /// Draws of hotspot arrivals (`[hotspots]`).
     hotspot_rng: Option<SimRng>,
-    /// Per-patch intensity weights of the current tick's arrival (scratch).
-    weights: Vec<f64>,
+    /// The hotspot intensity per patch, kept between arrivals.
+    intensities: hotspots::Intensities,
 }
 
 impl Demands {
@@ -79,7 +81,7 @@ impl Demands {
             placed,
             beacon_rng: cfg.beacons.as_ref().map(|_| stream(seed, Stream::Beacons)),
             hotspot_rng: cfg.hotspots.as_ref().map(|_| stream(seed, Stream::Hotspots)),
-            weights: Vec::new(),
+            intensities: Default::default(),
         }
     }
 
@@ -120,20 +122,8 @@ impl Demands {
     /// to the intensity at tick `ticks` among the patches `free` accepts.
     fn hotspot_patch(&mut self, cfg: &Config, torus: &Torus, ticks: u32, free: impl Fn(usize) -> bool) -> usize {
         let h = cfg.hotspots.as_ref().expect("called with [hotspots]");
-        let n = torus.num_patches();
-        self.weights.clear();
-        let mut total = 0.0;
-        for p in 0..n {
-            let w = if free(p) { intensity(h, torus, p, ticks) } else { 0.0 };
-            total += w;
-            self.weights.push(total);
-        }
         let rng = self.hotspot_rng.as_mut().expect("a hotspot stream with [hotspots]");
-        let u = rng.random::<f64>() * total;
-        // The first patch whose cumulative weight exceeds u (weights are non-decreasing).
-        let k = self.weights.partition_point(|&c| c <= u).min(n - 1);
-        // Rounding can land on a zero-weight patch at the end; step back to a free one.
-        (0..=k).rev().find(|&p| free(p)).unwrap_or(k)
+        self.intensities.draw(h, torus, ticks, free, || rng.random::<f64>())
     }
 
     /// Create one demand (SPEC 5.1) at a uniform random patch that is not blocked and
@@ -297,18 +287,4 @@ impl Demands {
         let r = cfg.service_radius;
         self.active.iter().filter(|d| torus.distance(x, y, d.pxcor as f64, d.pycor as f64) <= r).count()
     }
-}
-
-/// The arrival intensity of `[hotspots]` at patch `p` during tick `ticks`: background plus
-/// each bump's weight exp(-r^2 / (2 sigma^2)), r the wrapped distance to the bump's centre
-/// (x + vx ticks, y + vy ticks).
-pub fn intensity(h: &HotspotsConfig, torus: &Torus, p: usize, ticks: u32) -> f64 {
-    let (px, py) = torus.coords(p);
-    let mut v = h.background;
-    for b in &h.bumps {
-        let (cx, cy) = torus.wrap_point(b.x + b.vx * ticks as f64, b.y + b.vy * ticks as f64);
-        let r2 = torus.distance_sq(px as f64, py as f64, cx, cy);
-        v += b.weight * (-r2 / (2.0 * b.sigma * b.sigma)).exp();
-    }
-    v
 }

@@ -19,11 +19,12 @@ pub const BYTES_PER_DEMAND: u64 = 64 + 56;
 /// Bytes per patch the scenario tables of `cfg` add: walls, the movement mask, the open
 /// and wall lists, the wall-adjacent table and the wall classes (`[map]`); the buffer the
 /// transport with wind writes into (`[wind]`: the wall rule alone needs none,
-/// fields/transport.rs); the way home (`[battery]`); arrival weights (`[hotspots]`).
+/// fields/transport.rs); the way home (`[battery]`); the arrival intensity kept between
+/// arrivals and the draw's running sums (`[hotspots]`, demands/hotspots.rs).
 pub fn scenario_bytes_per_patch(cfg: &Config) -> u64 {
     let map = cfg.map.is_some() as u64 * (1 + 1 + 4 + 4 + 6 + 1);
     let spare = cfg.wind.is_some() as u64 * 8;
-    map + spare + cfg.battery.is_some() as u64 * 4 + cfg.hotspots.is_some() as u64 * 8
+    map + spare + cfg.battery.is_some() as u64 * 4 + cfg.hotspots.is_some() as u64 * 16
 }
 
 /// Bytes per patch a large world adds (src/scale.rs): phi_hz's own diffusion scratch, for
