@@ -71,7 +71,7 @@ impl Upwind {
     /// its upwind x and y neighbours before it and `down` the classes of its downwind x and
     /// y neighbours. The one expression of the rule, for the whole field
     /// ([`super::transport_wind_into`]) and for one patch ([`Upwind::at`]); the same values
-    /// as [`fix_and_advect`] (a wall holds 0 before, so it sends nothing).
+    /// as `fix_and_advect` (a wall holds 0 before, so it sends nothing).
     #[inline(always)]
     pub(super) fn advected(
         &self,
@@ -125,7 +125,7 @@ fn upwind_downwind(i: usize, n: usize, from_low: bool) -> (usize, usize) {
 
 /// `diffuse_body` (fields.rs) with the wall rule folded into its last pass:
 /// each patch's new value and its value before are at hand there, so the rule takes no
-/// pass of its own over the field ([`transport::walled`], the same values as applying it
+/// pass of its own over the field ([`walled`], the same values as applying it
 /// after the diffusion). `wall_class` is [`Map::wall_class`].
 #[inline(always)]
 pub(super) fn diffuse_walled_body(
@@ -163,7 +163,7 @@ pub(super) fn diffuse_walled_body(
 /// [`super::transport_wind_into`]: the diffusion of `src` into `dst` row by row, then on each row
 /// the wall rule and the advection from `src` ([`Upwind::advected`]), which
 /// reads the rows above and below and the columns either side: the same values as the
-/// diffusion followed by [`fix_and_advect`], without copying the field first or
+/// diffusion followed by `fix_and_advect`, without copying the field first or
 /// a pass of its own. A world without walls reads a row of zero classes instead.
 #[inline(always)]
 pub(super) fn transport_wind_into_body(
@@ -303,7 +303,7 @@ fn zero_walls(v: &mut [f64], m: &Map) {
 
 /// The wall rule at one patch of class `class` ([`Map::wall_class`]), from its plain
 /// diffusion `new` and its value `before` the diffusion: the same values as
-/// [`keep_wall_shares`] then [`zero_walls`], written as selects so that the diffusion's
+/// `keep_wall_shares` then `zero_walls`, written as selects so that the diffusion's
 /// last pass stays vectorised ([`super::diffuse_walled`]).
 #[inline(always)]
 pub(super) fn walled(new: f64, before: f64, class: u8, d: f64, kind: Diffusion) -> f64 {
