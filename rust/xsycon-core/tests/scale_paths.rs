@@ -116,12 +116,14 @@ proptest! {
     }
 }
 
-/// Worlds for the planned turns (fleet/plan.rs): no scenario rule of a turn, more carriers
-/// than a chunk of plans (256), every separation radius below a patch and one above
-/// (which takes the unplanned path), and no tie noise in some (exact ties, more draws).
+/// Worlds for the planned turns (fleet/plan.rs): more carriers than a chunk of plans (256),
+/// every separation radius below a patch and one above (which takes the unplanned path),
+/// no tie noise in some (exact ties, more draws), and in some the scenario rules of a turn
+/// (failed and slow carriers, batteries), which run before a planned turn reads its plan.
 fn planned_world() -> impl Strategy<Value = (toml::Table, u64)> {
     let shape = (36u32..72, 36u32..72, 0.0f64..0.3, 0usize..6, any::<bool>(), any::<bool>(), any::<u64>());
-    shape.prop_map(|(w, h, hazard, radius, no_noise, walls, seed)| {
+    let rules = (any::<bool>(), any::<bool>());
+    (shape, rules).prop_map(|((w, h, hazard, radius, no_noise, walls, seed), (failures, battery))| {
         // A third of the free patches (validation allows half): from 300 carriers up.
         let c = ((w * h) as f64 * (1.0 - hazard) / 3.0) as u32;
         let radius = [0.3, 0.5, 0.8, 0.8, 0.95, 1.2][radius];
@@ -137,6 +139,14 @@ fn planned_world() -> impl Strategy<Value = (toml::Table, u64)> {
         }
         if walls {
             t.insert("map".into(), toml::Value::Table("bounded = true".parse().unwrap()));
+        }
+        let mut table = |name: &str, text: &str| t.insert(name.into(), toml::Value::Table(text.parse().unwrap()));
+        if failures {
+            table("failures", "p_fail = 0.02\np_repair = 0.05\nspeed_classes = [{ share = 0.4, period = 2 }]");
+        }
+        if battery {
+            // Small enough that carriers go home, charge and strand within the run.
+            table("battery", "capacity = 30.0\nmove_cost = 1.0\nservice_cost = 0.5\ncharge_rate = 10.0\nreturn_below = 0.3\nstations = [[0, 0], [5, -7]]");
         }
         (t, seed)
     })

@@ -28,16 +28,15 @@ use super::{Choice, Fleet, TurnContext};
 use crate::config::Config;
 use crate::torus::Torus;
 
-/// Whether a large world's greedy turns under `cfg` are planned: without the scenario rules
-/// that act at a turn (`[failures]`, `[battery]`) and without `[sensing]`, for a separation
-/// radius below a patch on a world at least 3 x 3 (a box within the block). Otherwise the
-/// turns prefetch on their own ([`Fleet::greedy_turns`]).
+/// Whether a large world's greedy turns under `cfg` are planned: without `[sensing]` (whose
+/// readings are drawn at the turn), for a separation radius below a patch on a world at
+/// least 3 x 3 (a box within the block). Otherwise the turns prefetch on their own
+/// ([`Fleet::greedy_turns`]). The scenario rules that act at a turn (`[failures]`,
+/// `[battery]`) run first in a planned turn as in any other; a carrier that then decides
+/// as usual reads its plan.
 pub(crate) fn turns_are_planned(cfg: &Config) -> bool {
     let (w, h) = (cfg.world_width as usize, cfg.world_height as usize);
-    cfg.sensing.is_none()
-        && cfg.failures.is_none()
-        && cfg.battery.is_none()
-        && Separation::boxed(cfg.separation_radius, w, h)
+    cfg.sensing.is_none() && Separation::boxed(cfg.separation_radius, w, h)
 }
 
 /// Turns planned per chunk: a claim per chunk is an atomic operation, and the moving
@@ -333,9 +332,11 @@ impl Fleet {
             return;
         }
         debug_assert!(sep.has_box());
-        // The turn order (SPEC 6.4) and, at the same time, SPEC 7.1's coverage bumps, all
-        // before the moves (as in Fleet::greedy_turns), with where each carrier stands: its
-        // patch and position at its turn.
+        // The turn order (SPEC 6.4) and, at the same time, where each carrier stands (its
+        // patch and position at its turn) and SPEC 7.1's coverage bumps, all before the
+        // moves (as in Fleet::greedy_turns) unless a scenario rule can take a turn away
+        // (then each turn makes its own, Fleet::begin_turn).
+        let bump_ahead = !self.has_turn_rules();
         let mut plans = std::mem::take(&mut self.plans);
         let (torus, rng, coverage) = (cx.torus, &mut *cx.rng, &mut *cx.coverage);
         let (carriers, order, order_shuffle) = (&self.carriers, &mut self.order, &self.order_shuffle);
@@ -345,7 +346,9 @@ impl Fleet {
             || {
                 start.clear();
                 start.extend(carriers.iter().map(|c| Start { x: c.x, y: c.y, patch: c.patch }));
-                coverage.bump_each(torus, start.iter().map(|s| s.patch));
+                if bump_ahead {
+                    coverage.bump_each(torus, start.iter().map(|s| s.patch));
+                }
             },
         );
         // The order does not change during the moves: the second thread reads it too.
@@ -440,9 +443,10 @@ impl Fleet {
         }
     }
 
-    /// [`Fleet::greedy_turn`] for carrier `i` with its plan: the same separation check on
-    /// the same patches, the same candidates in the same order with the same utilities and
-    /// draws. Its coverage bump was made before the moves.
+    /// [`Fleet::greedy_turn`] for carrier `i` with its plan: the same scenario rules first,
+    /// then the same separation check on the same patches, the same candidates in the same
+    /// order with the same utilities and draws. Without those rules its coverage bump was
+    /// made before the moves.
     ///
     /// # Safety
     ///
@@ -456,6 +460,9 @@ impl Fleet {
         cx: &mut TurnContext<'_>,
         sep: &Separation,
     ) {
+        if !self.begin_turn(i, cx, true) {
+            return;
+        }
         let c = &self.carriers[i];
         let here = plan.block[4] as usize;
         debug_assert_eq!(here, c.patch as usize);
