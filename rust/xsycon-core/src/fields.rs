@@ -409,11 +409,40 @@ pub struct DiffusionScratch {
     open_row: Vec<u8>,
 }
 
-impl DiffusionScratch {
-    /// The row sums' buffer for a field of `n` patches, `width` wide.
-    fn rows(&mut self, n: usize, width: usize) -> &mut [f64] {
-        crate::pages::buffer_of_len(&mut self.rows, n + 2 * width);
-        &mut self.rows
+/// [`DiffusionScratch::rows`] sized for a field of `n` patches, `width` wide.
+fn row_sums_buffer(rows: &mut AlignedBuf, n: usize, width: usize) -> &mut [f64] {
+    crate::pages::buffer_of_len(rows, n + 2 * width);
+    rows
+}
+
+/// What a stencil's last pass reads besides each patch's own value: moore8's row sums
+/// above, at and below each patch, or vonneumann4's sums of the four neighbours.
+enum NeighbourSums<'a> {
+    Moore8(sums::Rows<'a>),
+    Vonneumann4(&'a [f64]),
+}
+
+/// The neighbour sums of field `v` (`w` wide) for stencil `kind`, in `rows` (a
+/// [`DiffusionScratch`]'s), with the stencil's (keep, share) for share `d`: the first
+/// passes every diffusion kernel shares.
+#[inline(always)]
+fn neighbour_sums<'a>(
+    v: &[f64],
+    w: usize,
+    d: f64,
+    kind: Diffusion,
+    rows: &'a mut AlignedBuf,
+) -> ((f64, f64), NeighbourSums<'a>) {
+    let n = v.len();
+    let rows = row_sums_buffer(rows, n, w);
+    match kind {
+        Diffusion::Moore8 => {
+            moore8_padded_row_sums(v, rows, w);
+            (moore8_weights(d), NeighbourSums::Moore8(padded_rows(rows, w, n)))
+        }
+        Diffusion::Vonneumann4 => {
+            (vonneumann4_weights(d), NeighbourSums::Vonneumann4(vonneumann4_neighbour_sums(v, rows, w)))
+        }
     }
 }
 
@@ -426,21 +455,14 @@ impl DiffusionScratch {
 /// into per-row loops measured slower (more loop overhead than memory traffic saved).
 #[inline(always)]
 fn diffuse_body(v: &mut [f64], width: usize, d: f64, kind: Diffusion, scratch: &mut DiffusionScratch) {
-    let (w, n) = (width, v.len());
-    let rows = scratch.rows(n, w);
-    match kind {
-        Diffusion::Moore8 => {
-            moore8_padded_row_sums(v, rows, w);
-            let (keep, share) = moore8_weights(d);
-            let r = padded_rows(rows, w, n);
+    match neighbour_sums(v, width, d, kind, &mut scratch.rows) {
+        ((keep, share), NeighbourSums::Moore8(r)) => {
             for (((c, u), m), dn) in v.iter_mut().zip(r.up).zip(r.mid).zip(r.down) {
                 *c = moore8_combine(keep, share, *c, *u, *m, *dn);
             }
         }
-        Diffusion::Vonneumann4 => {
-            let rows = vonneumann4_neighbour_sums(v, rows, w);
-            let (keep, share) = vonneumann4_weights(d);
-            for (c, p) in v.iter_mut().zip(rows.iter()) {
+        ((keep, share), NeighbourSums::Vonneumann4(sums)) => {
+            for (c, p) in v.iter_mut().zip(sums) {
                 *c = vonneumann4_combine(keep, share, *c, *p);
             }
         }
@@ -479,7 +501,7 @@ fn moore8_padded_row_sums(v: &[f64], rows: &mut [f64], w: usize) {
 #[inline(always)]
 fn diffuse_moore8_with_sums_body(v: &mut [f64], width: usize, d: f64, scratch: &mut DiffusionScratch) -> (f64, f64) {
     let (w, n) = (width, v.len());
-    let rows = scratch.rows(n, w);
+    let rows = row_sums_buffer(&mut scratch.rows, n, w);
     moore8_padded_row_sums(v, rows, w);
     let (keep, share) = moore8_weights(d);
     sums::moore8_combine_with_sums(v, padded_rows(rows, w, n), keep, share)

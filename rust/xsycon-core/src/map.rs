@@ -17,13 +17,8 @@ pub struct Map {
     pub walls: Vec<bool>,
     /// Patches that are not walls, in index order.
     pub open: Vec<u32>,
-    /// The wall patches, in index order.
-    pub wall_cells: Vec<u32>,
     /// Charging stations marked `S` in the grid.
     pub stations: Vec<u32>,
-    /// For each open patch next to a wall: (patch, walls among its 8 Moore neighbours,
-    /// walls among its 4 von Neumann neighbours).
-    pub wall_adjacent: Vec<(u32, u8, u8)>,
     /// blocked || wall, kept current by [`Map::refresh`].
     pub obstructed: Vec<bool>,
     /// Per patch, what the field transport's wall rule needs (fields/transport.rs): for an
@@ -97,20 +92,16 @@ impl Map {
         if open.is_empty() {
             return Err(Error::config(format!("{name} has no free cell")));
         }
-        let wall_adjacent = open
-            .iter()
-            .filter_map(|&p| {
-                let moore = torus.block9[p as usize].iter().filter(|&&q| walls[q as usize]).count() as u8;
-                let vn = torus.neighbours4[p as usize].iter().filter(|&&q| walls[q as usize]).count() as u8;
-                (moore > 0).then_some((p, moore, vn))
+        let wall_class = (0..w * h)
+            .map(|p| {
+                if walls[p] {
+                    return Self::WALL_CLASS;
+                }
+                let count = |ps: &[u32]| ps.iter().filter(|&&q| walls[q as usize]).count() as u8;
+                count(&torus.block9[p]) | count(&torus.neighbours4[p]) << 4
             })
             .collect();
-        let wall_cells = (0..w * h).filter(|&p| walls[p]).map(|p| p as u32).collect();
-        let mut wall_class: Vec<u8> = walls.iter().map(|&wall| if wall { Self::WALL_CLASS } else { 0 }).collect();
-        for &(p, moore, vn) in &wall_adjacent {
-            wall_class[p as usize] = moore | vn << 4;
-        }
-        Ok(Some(Map { obstructed: walls.clone(), walls, open, wall_cells, stations, wall_adjacent, wall_class }))
+        Ok(Some(Map { obstructed: walls.clone(), walls, open, stations, wall_class }))
     }
 
     /// [`Map::wall_class`] of a wall: no open patch's (at most 8 and 4 wall neighbours).

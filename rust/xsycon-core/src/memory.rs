@@ -16,13 +16,13 @@ pub const BYTES_PER_CARRIER: u64 = size_of::<Carrier>() as u64 + 8 + 8 + 4 + 4 +
 /// Bytes per active demand (the demand and its log record).
 pub const BYTES_PER_DEMAND: u64 = 64 + 56;
 
-/// Bytes per patch the scenario tables of `cfg` add: walls, the movement mask, the open
-/// and wall lists, the wall-adjacent table and the wall classes (`[map]`); the buffer the
+/// Bytes per patch the scenario tables of `cfg` add: walls, the movement mask, the list of
+/// open patches and the wall classes (`[map]`); the buffer the
 /// transport with wind writes into (`[wind]`: the wall rule alone needs none,
 /// fields/transport.rs); the way home (`[battery]`); the arrival intensity kept between
 /// arrivals and the draw's running sums (`[hotspots]`, demands/hotspots.rs).
 pub fn scenario_bytes_per_patch(cfg: &Config) -> u64 {
-    let map = cfg.map.is_some() as u64 * (1 + 1 + 4 + 4 + 6 + 1);
+    let map = cfg.map.is_some() as u64 * (1 + 1 + 4 + 1);
     let spare = cfg.wind.is_some() as u64 * 8;
     map + spare + cfg.battery.is_some() as u64 * 4 + cfg.hotspots.is_some() as u64 * 16
 }

@@ -44,7 +44,8 @@ pub(super) struct Ahead {
     pub(super) hz: AlignedBuf,
     /// The next phi_de without its sources.
     pub(super) de: AlignedBuf,
-    /// phi_de - kappa phi_hz of those two (if `has_utility`), made exact near the sources by [`Ahead::utility_with_sources`].
+    /// phi_de - kappa phi_hz of those two (if `has_utility`), made exact near the sources
+    /// by [`Ahead::utility_with_sources`].
     has_utility: bool,
     pub(super) utility: AlignedBuf,
     /// The patches within one (`near`) and two (`far`) of a source, reused.

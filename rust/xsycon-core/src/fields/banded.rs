@@ -34,7 +34,7 @@ fn decay_then_diffuse(
 ) {
     let (w, n) = (width, dst.len());
     let h = n / w;
-    let rows = scratch.rows(n, w);
+    let rows = super::row_sums_buffer(&mut scratch.rows, n, w);
     let (keep, share) = moore8_weights(d);
     // Row y's sums are at rows[(y + 1) w ..]: padded by a row on each side (DiffusionScratch).
     let combine = |dst: &mut [f64], rows: &[f64], ys: std::ops::Range<usize>| {

@@ -17,10 +17,7 @@
 //! `transport_wind_into_body` with wind); `fix_and_advect` applies them after the
 //! diffusion, patch by patch, as written above: the tests' reference.
 
-use super::{
-    moore8_combine, moore8_padded_row_sums, moore8_weights, padded_rows, vonneumann4_combine,
-    vonneumann4_neighbour_sums, vonneumann4_weights, DiffusionScratch,
-};
+use super::{moore8_combine, neighbour_sums, vonneumann4_combine, DiffusionScratch, NeighbourSums};
 use crate::config::Diffusion;
 use crate::map::Map;
 use crate::torus::Torus;
@@ -136,23 +133,16 @@ pub(super) fn diffuse_walled_body(
     scratch: &mut DiffusionScratch,
     wall_class: &[u8],
 ) {
-    let (w, n) = (width, v.len());
-    assert_eq!(wall_class.len(), n, "a wall class for every patch");
-    let rows = scratch.rows(n, w);
-    match kind {
-        Diffusion::Moore8 => {
-            moore8_padded_row_sums(v, rows, w);
-            let (keep, share) = moore8_weights(d);
-            let r = padded_rows(rows, w, n);
+    assert_eq!(wall_class.len(), v.len(), "a wall class for every patch");
+    match neighbour_sums(v, width, d, kind, &mut scratch.rows) {
+        ((keep, share), NeighbourSums::Moore8(r)) => {
             for ((((c, u), m), dn), &k) in v.iter_mut().zip(r.up).zip(r.mid).zip(r.down).zip(wall_class) {
                 let new = moore8_combine(keep, share, *c, *u, *m, *dn);
                 *c = walled(new, *c, k, d, kind);
             }
         }
-        Diffusion::Vonneumann4 => {
-            let rows = vonneumann4_neighbour_sums(v, rows, w);
-            let (keep, share) = vonneumann4_weights(d);
-            for ((c, p), &k) in v.iter_mut().zip(rows.iter()).zip(wall_class) {
+        ((keep, share), NeighbourSums::Vonneumann4(sums)) => {
+            for ((c, p), &k) in v.iter_mut().zip(sums).zip(wall_class) {
                 let new = vonneumann4_combine(keep, share, *c, *p);
                 *c = walled(new, *c, k, d, kind);
             }
@@ -180,32 +170,23 @@ pub(super) fn transport_wind_into_body(
     assert!(wall_class.is_none_or(|c| c.len() == n), "a wall class for every patch");
     let h = n / w;
     let u = Upwind::of(wind);
-    let open_row = std::mem::take(&mut scratch.open_row);
-    let open_row = if open_row.len() == w { open_row } else { vec![0u8; w] };
-    let rows = scratch.rows(n, w);
-    let (keep, share) = match kind {
-        Diffusion::Moore8 => {
-            moore8_padded_row_sums(src, rows, w);
-            moore8_weights(d)
-        }
-        Diffusion::Vonneumann4 => {
-            vonneumann4_neighbour_sums(src, rows, w);
-            vonneumann4_weights(d)
-        }
-    };
+    let DiffusionScratch { rows, open_row } = scratch;
+    open_row.resize(w, 0);
+    let ((keep, share), sums) = neighbour_sums(src, w, d, kind, rows);
     let classes = |y: usize| wall_class.map_or(&open_row[..], |c| &c[y * w..(y + 1) * w]);
     for y in 0..h {
         let r = y * w;
         let (s, out) = (&src[r..r + w], &mut dst[r..r + w]);
-        match kind {
-            Diffusion::Moore8 => {
-                let (up, mid, down) = (&rows[r..r + w], &rows[r + w..r + 2 * w], &rows[r + 2 * w..r + 3 * w]);
+        let row = r..r + w;
+        match &sums {
+            NeighbourSums::Moore8(rs) => {
+                let (up, mid, down) = (&rs.up[row.clone()], &rs.mid[row.clone()], &rs.down[row]);
                 for ((((o, &c), &u), &m), &dn) in out.iter_mut().zip(s).zip(up).zip(mid).zip(down) {
                     *o = moore8_combine(keep, share, c, u, m, dn);
                 }
             }
-            Diffusion::Vonneumann4 => {
-                for ((o, &c), &sum) in out.iter_mut().zip(s).zip(&rows[r..r + w]) {
+            NeighbourSums::Vonneumann4(p) => {
+                for ((o, &c), &sum) in out.iter_mut().zip(s).zip(&p[row]) {
                     *o = vonneumann4_combine(keep, share, c, sum);
                 }
             }
@@ -238,7 +219,6 @@ pub(super) fn transport_wind_into_body(
         out[0] = first;
         out[w - 1] = last;
     }
-    scratch.open_row = open_row;
 }
 
 /// Apply the wall and wind corrections to `v`, the plain diffusion of `prev` with share `d`:
@@ -255,7 +235,7 @@ pub(super) fn fix_and_advect(
     wind: Option<(f64, f64)>,
 ) {
     if let Some(m) = map {
-        keep_wall_shares(v, prev, d, kind, m);
+        keep_wall_shares(v, prev, torus, d, kind, m);
     }
     if let Some((ux, uy)) = wind {
         let (ax, ay) = (ux.abs(), uy.abs());
@@ -287,17 +267,21 @@ pub(super) fn fix_and_advect(
 /// The shares a wall-adjacent patch would have given to its wall neighbours stay (from
 /// `prev`, the field before the diffusion).
 #[cfg(test)]
-fn keep_wall_shares(v: &mut [f64], prev: &[f64], d: f64, kind: Diffusion, m: &Map) {
-    for &(p, moore, vn) in &m.wall_adjacent {
-        v[p as usize] += kept_share(d, kind, moore, vn) * prev[p as usize];
+fn keep_wall_shares(v: &mut [f64], prev: &[f64], torus: &Torus, d: f64, kind: Diffusion, m: &Map) {
+    let walls = |ps: &[u32]| ps.iter().filter(|&&q| m.walls[q as usize]).count() as u8;
+    for p in (0..v.len()).filter(|&p| !m.walls[p]) {
+        let (moore, vn) = (walls(&torus.block9[p]), walls(&torus.neighbours4[p]));
+        if moore > 0 {
+            v[p] += kept_share(d, kind, moore, vn) * prev[p];
+        }
     }
 }
 
 /// Walls hold no field.
 #[cfg(test)]
 fn zero_walls(v: &mut [f64], m: &Map) {
-    for &p in &m.wall_cells {
-        v[p as usize] = 0.0;
+    for (x, _) in v.iter_mut().zip(&m.walls).filter(|(_, &wall)| wall) {
+        *x = 0.0;
     }
 }
 
